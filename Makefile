@@ -1,0 +1,32 @@
+# Two commands from a fresh clone (README, "Quick start"):
+#   make study   sets up .venv and runs the main study into out/study
+#   make test    sets up .venv and runs the whole test suite
+VENV ?= .venv
+PY := $(VENV)/bin/python
+OUT ?= out/study
+
+.PHONY: setup study test bench clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	@# Graphviz renders diagram graphs; without it `cornerlab render` writes .dot files.
+	@command -v dot >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 \
+	  && (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq graphviz) \
+	  >/dev/null 2>&1; } || echo "note: graphviz not installed; 'cornerlab render' will write .dot files"
+	touch $@
+
+study: setup
+	$(VENV)/bin/cornerlab study --out $(OUT)
+
+test: setup
+	$(PY) -m pytest
+
+bench: setup
+	$(PY) benchmarks/run_benchmarks.py
+
+clean:
+	rm -rf $(VENV) out

@@ -1,0 +1,1 @@
+"""Robot descriptions and parameter sets (YAML) and the MultibodyPlant built from them."""

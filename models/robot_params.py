@@ -1,0 +1,143 @@
+"""Robot parameter sets: the typed schema behind every file in models/.
+
+A robot is described by its standard Denavit-Hartenberg table (thesis eq 3.1,
+A_i = Rot_z(theta_i) Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i) with
+theta_i = sign_i * q_i + theta_offset_i + zero_offset_i), one rigid link per
+joint, a drive per joint (gear ratio, rotor inertia, torque limit) and a tool.
+Everything is SI and expressed in the link's own DH frame, so a variant robot
+(other link lengths, joint zero offsets, masses, payload, tool) is a YAML file,
+never hand-edited XML. Loaded and saved with Drake's typed YAML.
+"""
+
+
+import copy
+import dataclasses as dc
+from pathlib import Path
+
+MODELS_DIR = Path(__file__).resolve().parent
+
+
+@dc.dataclass
+class JointParams:
+    """One revolute joint: its DH row, limits and drive."""
+
+    name: str = ""
+    d: float = 0.0  # m
+    a: float = 0.0  # m
+    alpha: float = 0.0  # rad
+    theta_offset: float = 0.0  # rad, the DH zero configuration (e.g. -pi/2 on joint 2)
+    sign: float = 1.0  # +1 or -1: direction of q relative to theta
+    zero_offset: float = 0.0  # rad, encoder zero error (0 for the nominal robot)
+    position_limits: list[float] = dc.field(default_factory=lambda: [-3.14, 3.14])  # rad
+    velocity_limit: float = 1.0  # rad/s, symmetric
+    torque_limit: float = 100.0  # N m, joint side
+    gear_ratio: float = 100.0  # motor turns per joint turn
+    rotor_inertia: float = 1e-4  # kg m^2, motor side
+
+
+@dc.dataclass
+class LinkParams:
+    """The rigid body moved by the joint of the same index, in its DH frame."""
+
+    name: str = ""
+    mass: float = 1.0  # kg
+    com: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m
+    # Rotational inertia about the centre of mass, DH-frame axes, kg m^2:
+    # [Ixx, Iyy, Izz, Ixy, Ixz, Iyz].
+    inertia: list[float] = dc.field(default_factory=lambda: [1e-3, 1e-3, 1e-3, 0.0, 0.0, 0.0])
+
+
+@dc.dataclass
+class ToolParams:
+    """The tool on the flange (last DH frame), e.g. the 3-D printed LED tracker."""
+
+    name: str = "tool"
+    mass: float = 0.0  # kg
+    com: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, flange frame
+    inertia: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    tracked_point: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])  # flange frame
+    leds: list[list[float]] = dc.field(default_factory=list)  # LED positions, flange frame
+
+
+@dc.dataclass
+class RobotParams:
+    """A whole serial robot."""
+
+    name: str = "robot"
+    joints: list[JointParams] = dc.field(default_factory=list)
+    links: list[LinkParams] = dc.field(default_factory=list)
+    tool: ToolParams = dc.field(default_factory=ToolParams)
+    base_mass: float = 0.0  # kg, welded to the world: no dynamic effect, kept for the record
+    gravity: float = 9.81  # m/s^2, along -z of the base frame
+    # Index (0-based) of the DH frame whose origin is the wrist centre
+    # (the point the 3-DOF model of thesis sections 4.2 and 5.3 positions).
+    wrist_center_frame: int = 4
+    notes: str = ""
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joints)
+
+    def validate(self) -> None:
+        """Raise ValueError naming the field when the parameter set is inconsistent."""
+        if not self.joints:
+            raise ValueError(f"robot {self.name!r}: no joints")
+        if len(self.links) != len(self.joints):
+            raise ValueError(
+                f"robot {self.name!r}: {len(self.joints)} joints but {len(self.links)} links"
+            )
+        for i, j in enumerate(self.joints, start=1):
+            lo, hi = j.position_limits
+            if not lo < hi:
+                raise ValueError(f"joint {i} ({j.name}): position_limits {lo} >= {hi}")
+            if j.sign not in (1.0, -1.0):
+                raise ValueError(f"joint {i} ({j.name}): sign must be +1 or -1, got {j.sign}")
+            for field in ("velocity_limit", "torque_limit", "gear_ratio"):
+                if getattr(j, field) <= 0:
+                    raise ValueError(f"joint {i} ({j.name}): {field} must be > 0")
+            if j.rotor_inertia < 0:
+                raise ValueError(f"joint {i} ({j.name}): rotor_inertia must be >= 0")
+        for i, link in enumerate(self.links, start=1):
+            if link.mass <= 0:
+                raise ValueError(f"link {i} ({link.name}): mass must be > 0")
+            if len(link.com) != 3 or len(link.inertia) != 6:
+                raise ValueError(f"link {i} ({link.name}): com needs 3 and inertia 6 numbers")
+        if not 0 < self.wrist_center_frame <= self.num_joints:
+            raise ValueError(f"wrist_center_frame {self.wrist_center_frame} out of range")
+
+    def copy(self) -> "RobotParams":
+        return copy.deepcopy(self)
+
+
+def load_robot(path: str | Path) -> "RobotParams":
+    """Load a robot parameter file (a path, or a name of a file in models/)."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    path = resolve_model_path(path)
+    params = yaml_load_typed(schema=RobotParams, filename=str(path))
+    params.validate()
+    return params
+
+
+def save_robot(params: RobotParams, path: str | Path) -> None:
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from cornerlab.runs.atomic import write_text_atomic
+
+    write_text_atomic(Path(path), yaml_dump_typed(params))
+
+
+def resolve_model_path(path: str | Path) -> Path:
+    """A parameter file by path, or by bare name (``irb1600``) from models/."""
+    p = Path(path)
+    if p.exists():
+        return p
+    for candidate in (MODELS_DIR / p, MODELS_DIR / f"{p}.yaml"):
+        if candidate.exists():
+            return candidate
+    raise FileNotFoundError(f"no robot parameter file {str(path)!r} (looked in . and {MODELS_DIR})")
+
+
+def default_robot() -> "RobotParams":
+    """The nominal ABB IRB 1600-6/1.2 of the thesis."""
+    return load_robot(MODELS_DIR / "irb1600.yaml")

@@ -1,0 +1,139 @@
+"""Build a MultibodyPlant of a serial robot from its parameter set, with no XML.
+
+Body i carries DH frame i, so the plant's kinematics is exactly the DH product of
+thesis eq 3.1 (tests compare the two). Joint i rotates body i about z of DH frame
+i-1: its frame on the parent is Rot_z(theta_offset + zero_offset) on body i-1 and its
+frame on the child is (Trans_z(d) Trans_x(a) Rot_x(alpha))^-1 on body i, so that
+X_{i-1,i}(q) = Rot_z(sign*q + theta_offset + zero_offset) Trans_z(d) Trans_x(a) Rot_x(alpha).
+Drives enter through JointActuator gear_ratio / rotor_inertia: reflected rotor
+inertia N^2 J_m is part of M(q).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+
+from cornerlab.models.robot_params import RobotParams
+
+
+@dc.dataclass
+class RobotModel:
+    """A finalized plant and the handles the rest of cornerlab uses."""
+
+    plant: object  # MultibodyPlant_[float]
+    params: RobotParams
+    instance: object
+    joints: list
+    actuators: list
+    bodies: list  # body i carries DH frame i (bodies[0] is the base)
+    base_frame: object
+    flange_frame: object
+    wrist_center_frame: object
+    tool_frame: object  # the tracked tool point
+
+    @property
+    def nq(self) -> int:
+        return self.params.num_joints
+
+
+def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
+    """Thesis eq 3.3: Rot_z(theta) Trans_z(d) Trans_x(a) Rot_x(alpha) as a 4x4 matrix."""
+    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def _spatial_inertia(mass, com, inertia):
+    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+
+    ixx, iyy, izz, ixy, ixz, iyz = inertia
+    return SpatialInertia.MakeFromCentralInertia(
+        mass, np.asarray(com, float), RotationalInertia(ixx, iyy, izz, ixy, ixz, iyz)
+    )
+
+
+def add_robot(plant, params: RobotParams, name: str = "robot") -> RobotModel:
+    """Add the robot to an un-finalized plant, welded to the world at its base frame."""
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.tree import FixedOffsetFrame, RevoluteJoint
+
+    params.validate()
+    instance = plant.AddModelInstance(name)
+    base = plant.AddRigidBody(
+        "base", instance, _spatial_inertia(max(params.base_mass, 1e-3), [0, 0, 0.1],
+                                           [1e-2, 1e-2, 1e-2, 0, 0, 0])
+    )
+    plant.WeldFrames(plant.world_frame(), base.body_frame())
+    bodies, joints, actuators = [base], [], []
+    for jp, lp in zip(params.joints, params.links, strict=True):
+        body = plant.AddRigidBody(lp.name, instance, _spatial_inertia(lp.mass, lp.com, lp.inertia))
+        parent = bodies[-1]
+        on_parent = plant.AddFrame(
+            FixedOffsetFrame(
+                f"{jp.name}_parent",
+                parent.body_frame(),
+                RigidTransform(RotationMatrix.MakeZRotation(jp.theta_offset + jp.zero_offset)),
+            )
+        )
+        X_child_body = RigidTransform(dh_transform(0.0, jp.d, jp.a, jp.alpha))
+        on_child = plant.AddFrame(
+            FixedOffsetFrame(f"{jp.name}_child", body.body_frame(), X_child_body.inverse())
+        )
+        joint = plant.AddJoint(
+            RevoluteJoint(jp.name, on_parent, on_child, np.array([0.0, 0.0, jp.sign]))
+        )
+        joint.set_position_limits([jp.position_limits[0]], [jp.position_limits[1]])
+        joint.set_velocity_limits([-jp.velocity_limit], [jp.velocity_limit])
+        actuator = plant.AddJointActuator(f"{jp.name}_drive", joint, jp.torque_limit)
+        actuator.set_default_gear_ratio(jp.gear_ratio)
+        actuator.set_default_rotor_inertia(jp.rotor_inertia)
+        bodies.append(body)
+        joints.append(joint)
+        actuators.append(actuator)
+
+    flange = bodies[-1]
+    tool = params.tool
+    if tool.mass > 0:
+        tool_body = plant.AddRigidBody(
+            tool.name, instance, _spatial_inertia(tool.mass, tool.com, tool.inertia)
+        )
+        plant.WeldFrames(flange.body_frame(), tool_body.body_frame())
+    tool_frame = plant.AddFrame(
+        FixedOffsetFrame("tool_point", flange.body_frame(), RigidTransform(tool.tracked_point))
+    )
+    wrist = plant.AddFrame(
+        FixedOffsetFrame(
+            "wrist_center", bodies[params.wrist_center_frame].body_frame(), RigidTransform()
+        )
+    )
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -params.gravity])
+    return RobotModel(
+        plant=plant,
+        params=params,
+        instance=instance,
+        joints=joints,
+        actuators=actuators,
+        bodies=bodies,
+        base_frame=base.body_frame(),
+        flange_frame=flange.body_frame(),
+        wrist_center_frame=wrist,
+        tool_frame=tool_frame,
+    )
+
+
+def make_robot_plant(params: RobotParams, time_step: float = 0.0) -> RobotModel:
+    """A standalone finalized plant (for kinematics, dynamics and controllers' models)."""
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(time_step)
+    model = add_robot(plant, params)
+    plant.Finalize()
+    return model

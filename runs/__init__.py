@@ -1,0 +1,1 @@
+"""The measured-run format: the project's one data contract (see README)."""
