@@ -1,0 +1,167 @@
+"""The `cornerlab` command: a thin layer over the Python API.
+
+Only argparse runs at start-up; each subcommand imports what it needs (pydrake
+included) when it runs, so `cornerlab --help` answers at once.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _vector(text: str):
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+
+
+def _load_config(schema, config_file, overrides):
+    """A study config: defaults <- YAML file <- YAML override strings (Drake typed YAML)."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    config = schema()
+    if config_file:
+        config = yaml_load_typed(schema=schema, filename=str(config_file), defaults=config)
+    for text in overrides or []:
+        config = yaml_load_typed(schema=schema, data=text, defaults=config)
+    return config
+
+
+def _add_config_args(p):
+    p.add_argument("--config", type=Path, help="YAML scenario file (typed, see README)")
+    p.add_argument("--set", dest="overrides", action="append", metavar="YAML",
+                   help="YAML override, e.g. --set '{movel: {speed: 0.03}}' (repeatable)")
+    p.add_argument("--model", help="robot parameter file (default: the nominal IRB 1600)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output run")
+
+
+def _print_json(obj):
+    print(json.dumps(obj, indent=2))
+
+
+# -- kinematics ---------------------------------------------------------------------
+def cmd_fk(args):
+    from cornerlab.kinematics.forward import forward_points
+    from cornerlab.kinematics.joint_checks import check_joint_vector
+    from cornerlab.models.robot_params import load_robot
+
+    params = load_robot(args.model or "irb1600")
+    q = check_joint_vector(params, args.q)
+    _print_json({k: [float(x) for x in v] for k, v in forward_points(params, q).items()})
+
+
+def cmd_ik(args):
+    from cornerlab.kinematics.inverse import ik_point
+    from cornerlab.models.robot_params import load_robot
+
+    params = load_robot(args.model or "irb1600")
+    solutions = ik_point(params, args.xyz, point=args.point)
+    _print_json({"point": args.point, "target": args.xyz,
+                 "solutions": [s.to_json() for s in solutions]})
+
+
+# -- diagrams -----------------------------------------------------------------------
+def cmd_render(args):
+    from cornerlab.diagrams.registry import DIAGRAMS, render_diagram
+
+    if args.list or not args.diagram:
+        for name, (_, description) in DIAGRAMS.items():
+            print(f"{name:24s} {description}")
+        return
+    if args.out is None:
+        raise SystemExit("cornerlab render: --out FILE.svg is required")
+    written, note = render_diagram(args.diagram, args.out, max_depth=args.max_depth)
+    print(f"wrote {written}" + (f" ({note})" if note else ""))
+
+
+def cmd_show(args):
+    from cornerlab.diagrams.visualize import show
+
+    show(run_dir=args.run, html=args.html, model=args.model, seconds=args.seconds)
+
+
+# -- studies ------------------------------------------------------------------------
+def cmd_square(args):
+    from cornerlab.diagrams.square import SquareStudyConfig, run_square
+
+    config = _load_config(SquareStudyConfig, args.config, args.overrides)
+    config.controller = args.controller
+    if args.model:
+        config.robot_model = args.model
+    outcome = run_square(config, args.out, progress=not args.no_progress,
+                         overwrite=args.overwrite)
+    _print_json({k: v for k, v in outcome.report.items() if k != "per_side"})
+
+
+def cmd_study(args):
+    from cornerlab.studies import run_main_study
+
+    run_main_study(Path(args.out), progress=not args.no_progress)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cornerlab",
+        description="A Drake digital twin of an industrial robot's path accuracy at sharp "
+                    "corners (ABB IRB 1600, thesis reference in README).")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    kin = sub.add_parser("kinematics", help="forward / inverse kinematics of the robot model")
+    kin_sub = kin.add_subparsers(dest="kin_command", required=True)
+    fk = kin_sub.add_parser("fk", help="flange, wrist centre and tool point of a joint vector")
+    fk.add_argument("--q", type=_vector, required=True, help="Q1,...,Q6 in radians")
+    fk.add_argument("--model", help="robot parameter file")
+    fk.set_defaults(func=cmd_fk)
+    ik = kin_sub.add_parser("ik", help="every inverse-kinematics branch of a point")
+    ik.add_argument("--xyz", type=_vector, required=True, help="X,Y,Z in metres, base frame")
+    ik.add_argument("--point", choices=["wrist_center", "flange"], default="wrist_center")
+    ik.add_argument("--model", help="robot parameter file")
+    ik.set_defaults(func=cmd_ik)
+
+    render = sub.add_parser("render", help="render a diagram's block graph (Graphviz)")
+    render.add_argument("diagram", nargs="?", help="diagram name (see --list)")
+    render.add_argument("--out", type=Path, help="output .svg (or .dot, .png)")
+    render.add_argument("--list", action="store_true", help="name the diagrams")
+    render.add_argument("--max-depth", type=int, default=1)
+    render.set_defaults(func=cmd_render)
+
+    show = sub.add_parser("show", help="Meshcat view of the robot; HTML animation of a run")
+    show.add_argument("--run", type=Path, help="a run folder to animate")
+    show.add_argument("--html", type=Path, help="write a standalone HTML animation here")
+    show.add_argument("--model", help="robot parameter file")
+    show.add_argument("--seconds", type=float, default=0.0,
+                      help="keep the live Meshcat server up this long (0: until Ctrl-C)")
+    show.set_defaults(func=cmd_show)
+
+    square = sub.add_parser("square", help="the 10 cm square experiment (thesis ch. 7)")
+    square.add_argument("--controller", choices=["abb"], default="abb")
+    square.add_argument("--out", type=Path, required=True)
+    _add_config_args(square)
+    square.set_defaults(func=cmd_square)
+
+    study = sub.add_parser("study", help="the main study: every experiment, one report")
+    study.add_argument("--out", type=Path, default=Path("out/study"))
+    study.add_argument("--no-progress", action="store_true")
+    study.set_defaults(func=cmd_study)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+        print(f"cornerlab {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        print(f"cornerlab {args.command}: stopped: {exc}", file=sys.stderr)
+        return 3
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Diagram builders: each wires plant, controllers, sensors and loggers for one experiment."""

@@ -1,0 +1,53 @@
+"""Every diagram cornerlab builds, by name, for `cornerlab render`."""
+
+import shutil
+import subprocess
+from pathlib import Path
+
+from cornerlab.runs.atomic import write_text_atomic
+
+
+def _square_abb():
+    from cornerlab.diagrams.square import (
+        SquareStudyConfig,
+        build_square_station,
+        load_models,
+        plan_abb_reference,
+    )
+
+    config = SquareStudyConfig()
+    robot, belief = load_models(config)
+    return build_square_station(robot, plan_abb_reference(belief, config), config).diagram
+
+
+# name -> (builder returning a Diagram, description)
+DIAGRAMS = {
+    "square_abb": (_square_abb, "10 cm square, RAPID MoveL references + ABB axis computer"),
+}
+
+
+def build_diagram(name):
+    if name not in DIAGRAMS:
+        raise ValueError(f"unknown diagram {name!r}; known: {', '.join(DIAGRAMS)}")
+    return DIAGRAMS[name][0]()
+
+
+def render_diagram(name, out, max_depth=1):
+    """Write the diagram's graph. Returns (path written, note)."""
+    out = Path(out)
+    dot_text = build_diagram(name).GetGraphvizString(max_depth=max_depth)
+    fmt = out.suffix.lstrip(".") or "svg"
+    if fmt == "dot":
+        write_text_atomic(out, dot_text)
+        return out, ""
+    dot = shutil.which("dot")
+    if dot is None:
+        dot_path = out.with_suffix(".dot")
+        write_text_atomic(dot_path, dot_text)
+        return dot_path, "Graphviz 'dot' is not installed: wrote the .dot source instead"
+    rendered = subprocess.run([dot, f"-T{fmt}"], input=dot_text.encode(), capture_output=True,
+                              check=True).stdout
+    from cornerlab.runs.atomic import write_bytes_atomic
+
+    write_bytes_atomic(out, rendered)
+    return out, ""

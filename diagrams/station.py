@@ -1,0 +1,138 @@
+r"""The robot station: the robot's plant, the axis computer, a reference source, the camera.
+
+Two models, never confused (architecture guide sec 1):
+  * `robot`  - what the simulated machine really is: the MultibodyPlant and the
+               effects the controllers don't know (friction, backlash, ...), given as
+               `robot_effects`, each adding a generalized force on the plant;
+  * `belief` - the controllers' model: it made the references and the feedforward the
+               reference source plays, and it is what the planners and the
+               orbital controller use. The station itself only needs the robot.
+
+Block diagram (rendered by `cornerlab render station`):
+
+    reference -> axis_computer -> plant -> (state) -> motor_position -> axis_computer
+                                       \-> camera
+"""
+
+import dataclasses as dc
+
+import numpy as np
+
+from cornerlab.systems.axis_computer import ABB_SAMPLE_PERIOD, AxisComputerConfig
+
+
+def _default_camera_config():
+    from cornerlab.systems.camera import CameraConfig
+
+    return CameraConfig()
+
+
+@dc.dataclass
+class StationConfig:
+    # The robot is stepped 4 times per axis-computer sample (1.008 ms).
+    plant_time_step: float = ABB_SAMPLE_PERIOD / 4
+    axis: AxisComputerConfig = dc.field(default_factory=AxisComputerConfig)
+    camera: object = dc.field(default_factory=_default_camera_config)  # CameraConfig
+    log_plant_state: bool = True
+
+
+@dc.dataclass
+class Station:
+    diagram: object
+    plant: object
+    robot: object  # RobotModel of the true robot
+    axis_computer: object
+    camera: object
+    reference: object
+    axis_logger: object
+    camera_logger: object
+    state_logger: object | None
+    config: StationConfig
+
+
+def build_station(robot_params, reference_source_factory, config: StationConfig | None = None,
+                  robot_effects=(), name="station"):
+    """Wire plant, axis computer, reference and camera.
+
+    reference_source_factory(builder) must add a system with output ports q_ref, qd_ref,
+    tau_ff (and optionally kp, kv, ki) and return it; each entry of robot_effects is a
+    callable (builder, plant, robot_model) -> OutputPort of a generalized force (nv),
+    summed into the plant's applied_generalized_force input.
+    """
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Adder, Demultiplexer, LogVectorOutput
+
+    from cornerlab.models.robot_plant import add_robot
+    from cornerlab.systems.axis_computer import make_axis_computer
+    from cornerlab.systems.camera import Camera
+
+    config = config or StationConfig()
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", MultibodyPlant(config.plant_time_step))
+    robot = add_robot(plant, robot_params)
+    plant.Finalize()
+    n = robot.nq
+
+    gear = [j.gear_ratio for j in robot_params.joints]
+    tau_max = [j.torque_limit for j in robot_params.joints]
+    axis = builder.AddNamedSystem("axis_computer", make_axis_computer(config.axis, gear, tau_max))
+    reference = reference_source_factory(builder)
+    for port in ("q_ref", "qd_ref", "tau_ff"):
+        builder.Connect(reference.GetOutputPort(port), axis.GetInputPort(port))
+    for port in ("kp", "kv", "ki"):
+        if reference.HasOutputPort(port):
+            builder.Connect(reference.GetOutputPort(port), axis.GetInputPort(port))
+
+    # The motor encoders see the motor shaft; on a rigid joint that is q.
+    split = builder.AddNamedSystem("state_split", Demultiplexer([n, n]))
+    builder.Connect(plant.get_state_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(0), axis.motor_position)
+    builder.Connect(axis.torque, plant.get_actuation_input_port())
+
+    forces = [effect(builder, plant, robot) for effect in robot_effects]
+    if len(forces) == 1:
+        builder.Connect(forces[0], plant.get_applied_generalized_force_input_port())
+    elif forces:
+        total = builder.AddNamedSystem("robot_effects", Adder(len(forces), plant.num_velocities()))
+        for i, port in enumerate(forces):
+            builder.Connect(port, total.get_input_port(i))
+        builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
+
+    camera = builder.AddNamedSystem("camera", Camera(plant, robot.tool_frame, config.camera))
+    builder.Connect(plant.get_state_output_port(), camera.GetInputPort("robot_state"))
+
+    T = config.axis.period
+    axis_logger = LogVectorOutput(axis.log, builder, T)
+    axis_logger.set_name("axis_log")
+    camera_logger = LogVectorOutput(camera.GetOutputPort("measurement"), builder,
+                                    config.camera.sample_period)
+    camera_logger.set_name("camera_log")
+    state_logger = None
+    if config.log_plant_state:
+        state_logger = LogVectorOutput(plant.get_state_output_port(), builder, T)
+        state_logger.set_name("true_state_log")
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return Station(diagram, plant, robot, axis, camera, reference, axis_logger, camera_logger,
+                   state_logger, config)
+
+
+def player_factory(period, q_ref, qd_ref, tau_ff):
+    """A reference_source_factory that plays sampled tables (one row per sample)."""
+    from cornerlab.systems.reference_player import make_reference_player
+
+    def factory(builder):
+        return builder.AddNamedSystem("reference", make_reference_player(period, q_ref, qd_ref,
+                                                                         tau_ff))
+
+    return factory
+
+
+def initial_robot_state(station, context, q0, tau_ff0):
+    """Robot at rest at q0, axis computer settled there (ExtCtrl's switch to "obtain")."""
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    station.plant.SetPositions(plant_context, np.asarray(q0, float))
+    station.plant.SetVelocities(plant_context, np.zeros(len(q0)))
+    axis_context = station.axis_computer.GetMyMutableContextFromRoot(context)
+    station.axis_computer.initialize(axis_context, q0, tau_ff0)

@@ -1,0 +1,1 @@
+"""Motion planning: the square task, ABB-style MoveL references (and later generators)."""

@@ -1,0 +1,85 @@
+"""The 10 cm square of thesis sec 7.1 and the path-error metric (distance to the orbit)."""
+
+import dataclasses as dc
+
+import numpy as np
+
+
+@dc.dataclass
+class SquareConfig:
+    # Wrist-centre start, m, robot base frame (sec 7.1: x = 0.45, y = 0, z = 0.13).
+    start: list[float] = dc.field(default_factory=lambda: [0.45, 0.0, 0.13])
+    side: float = 0.1  # m
+    # Side directions in order; the thesis' generators are +x, +y, -x, -y (figs 5.1-5.4).
+    directions: list[list[float]] = dc.field(
+        default_factory=lambda: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0],
+                                 [0.0, -1.0, 0.0]])
+    # q4..q6 held during the square. Joint 5 is "flipped up" so the tool faces the
+    # camera (sec 7.1); at this low pose a vertical tool would need q5 = -3.3 rad,
+    # beyond Table 2.2's -2.0071, so the tool is tilted as far up as the limit allows
+    # with 0.1 rad margin.
+    wrist_angles: list[float] = dc.field(default_factory=lambda: [0.0, -1.9, 0.0])
+
+    def corners(self) -> np.ndarray:
+        """The square's vertices in order, first = last (closed polyline), shape (5, 3)."""
+        pts = [np.asarray(self.start, float)]
+        for u in self.directions:
+            u = np.asarray(u, float)
+            pts.append(pts[-1] + self.side * u / np.linalg.norm(u))
+        return np.array(pts)
+
+    def sides(self):
+        """(start point, unit direction) of each side."""
+        c = self.corners()
+        return [(c[i], (c[i + 1] - c[i]) / self.side) for i in range(len(self.directions))]
+
+
+def closest_on_polyline(points, vertices):
+    """Closest point of the polyline through vertices (K, 3) to each point (M, 3).
+
+    Returns (distance (M,), closest point (M, 3)). The distance is the thesis' path
+    error (eq 7.3, "the distance to the orbit"): it does not care *when* the tool
+    passes, only how far it is from the nominal path.
+    """
+    p = np.atleast_2d(np.asarray(points, float))
+    v = np.asarray(vertices, float)
+    a, b = v[:-1], v[1:]
+    ab = b - a
+    ab2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    best = np.full(len(p), np.inf)
+    foot = np.full(p.shape, np.nan)
+    chunk = max(1, 2_000_000 // max(len(a), 1))
+    for i in range(0, len(p), chunk):
+        pc = p[i:i + chunk, None, :]  # (m, 1, 3)
+        t = np.clip(np.einsum("mkj,kj->mk", pc - a[None], ab) / ab2, 0.0, 1.0)
+        closest = a[None] + t[..., None] * ab[None]  # (m, K-1, 3)
+        d = np.linalg.norm(pc - closest, axis=-1)
+        j = d.argmin(axis=1)
+        rows = np.arange(len(j))
+        best[i:i + chunk] = d[rows, j]
+        foot[i:i + chunk] = closest[rows, j]
+    return best, foot
+
+
+def distance_to_polyline(points, vertices) -> np.ndarray:
+    return closest_on_polyline(points, vertices)[0]
+
+
+def path_error_summary(errors, side_index, num_sides) -> dict:
+    """Max and RMS of the path error, overall and per side (samples with side >= 0)."""
+    errors = np.asarray(errors, float)
+    side_index = np.asarray(side_index)
+    ok = np.isfinite(errors)
+
+    def stats(mask):
+        e = errors[mask & ok]
+        if e.size == 0:
+            return {"max_m": float("nan"), "rms_m": float("nan"), "samples": 0}
+        return {"max_m": float(e.max()), "rms_m": float(np.sqrt(np.mean(e**2))),
+                "samples": int(e.size)}
+
+    moving = side_index >= 0
+    return {
+        "overall": stats(moving),
+        "per_side": [stats(side_index == k) for k in range(num_sides)],
+    }

@@ -1,0 +1,1 @@
+"""Figures a person would rather look at than read (matplotlib, Agg backend)."""

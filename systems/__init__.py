@@ -1,0 +1,1 @@
+"""Drake LeafSystems of the cornerlab digital twin, one concern per module."""
