@@ -51,13 +51,16 @@ class Station:
 
 
 def build_station(robot_params, reference_source_factory, config: StationConfig | None = None,
-                  robot_effects=(), name="station"):
+                  robot_effects=(), feedforward_terms=(), name="station"):
     """Wire plant, axis computer, reference and camera.
 
     reference_source_factory(builder) must add a system with output ports q_ref, qd_ref,
     tau_ff (and optionally kp, kv, ki) and return it; each entry of robot_effects is a
     callable (builder, plant, robot_model) -> OutputPort of a generalized force (nv),
-    summed into the plant's applied_generalized_force input.
+    summed into the plant's applied_generalized_force input; each entry of
+    feedforward_terms is a callable (builder, reference, axis_computer) -> OutputPort (n)
+    added to the reference's tau_ff before the axis computer (e.g. the friction
+    compensator, which reads reference.qd_ref and axis_computer.velocity_estimate).
     """
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.framework import DiagramBuilder
@@ -78,8 +81,17 @@ def build_station(robot_params, reference_source_factory, config: StationConfig 
     tau_max = [j.torque_limit for j in robot_params.joints]
     axis = builder.AddNamedSystem("axis_computer", make_axis_computer(config.axis, gear, tau_max))
     reference = reference_source_factory(builder)
-    for port in ("q_ref", "qd_ref", "tau_ff"):
+    for port in ("q_ref", "qd_ref"):
         builder.Connect(reference.GetOutputPort(port), axis.GetInputPort(port))
+    extra_ff = [term(builder, reference, axis) for term in feedforward_terms]
+    if extra_ff:
+        ff_sum = builder.AddNamedSystem("feedforward_sum", Adder(1 + len(extra_ff), n))
+        builder.Connect(reference.GetOutputPort("tau_ff"), ff_sum.get_input_port(0))
+        for i, port in enumerate(extra_ff, start=1):
+            builder.Connect(port, ff_sum.get_input_port(i))
+        builder.Connect(ff_sum.get_output_port(), axis.tau_ff)
+    else:
+        builder.Connect(reference.GetOutputPort("tau_ff"), axis.tau_ff)
     for port in ("kp", "kv", "ki"):
         if reference.HasOutputPort(port):
             builder.Connect(reference.GetOutputPort(port), axis.GetInputPort(port))

@@ -168,9 +168,9 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
             #   torque pipeline: d rows (oldest first), log row (5n)
             self._layout = {}
             offset = 0
-            for key, size in (("refbuf", 3 * n * (self._D + self._d)), ("q_prev", n), ("integral", n),
-                              ("started", 1), ("pipeline", n * self._d), ("log", 6 * n),
-                              ("torque", n)):
+            layout = (("refbuf", 3 * n * (self._D + self._d)), ("q_prev", n), ("integral", n),
+                      ("started", 1), ("pipeline", n * self._d), ("log", 6 * n), ("torque", n))
+            for key, size in layout:
                 self._layout[key] = slice(offset, offset + size)
                 offset += size
             self._state_index = self.DeclareDiscreteState(offset)
@@ -183,6 +183,10 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
                                                         self._state_index)})
             self.encoder_position = self.DeclareVectorOutputPort(
                 "encoder_position", n, self._calc_encoder,
+                {self.discrete_state_ticket(self._state_index)})
+
+            self.velocity_estimate = self.DeclareVectorOutputPort(
+                "velocity_estimate", n, self._calc_velocity,
                 {self.discrete_state_ticket(self._state_index)})
 
         # -- helpers ---------------------------------------------------------------
@@ -254,6 +258,10 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
         def _calc_encoder(self, context, output: BasicVector):
             x = context.get_discrete_state(self._state_index).get_value()
             output.SetFromVector(x[self._layout["log"]][3 * self.n:4 * self.n])
+
+        def _calc_velocity(self, context, output: BasicVector):
+            x = context.get_discrete_state(self._state_index).get_value()
+            output.SetFromVector(x[self._layout["log"]][4 * self.n:5 * self.n])
 
         def initialize(self, context, q0, tau_ff0=None):
             """Start at rest at q0, as after ExtCtrl's switch to "obtain": delay line and
