@@ -97,6 +97,7 @@ def simulate_station(station, context_setup, duration, *, safety: SafetyLimits |
     if station.state_logger is not None:
         log = station.state_logger.FindLog(context)
         data = log.data()
+        # The plant's state record at t_k is its state at t_k (no shift needed).
         true_state = {"t": log.sample_times().copy()}
         for i in range(n):
             true_state[f"q_true_{i + 1}"] = data[i].copy()
@@ -116,16 +117,25 @@ def _progress(duration, enabled, description):
                            "[{elapsed}<{remaining}]")
 
 
-def _axis_columns(log, n):
-    """The axis computer's log port -> run columns. Logged after sample k's update, so
-    row k holds what the axis computer received and measured at t_k."""
+def _sampled_log(log):
+    """(t_k, values of sample k) from a logger of a discrete system's state output.
+
+    Drake dispatches a publish due at t_k at the end of the step that reaches t_k,
+    before the discrete updates at t_k: the record stamped t_{k+1} holds what the
+    update at t_k computed. Shift by one so row k is sample k, stamped t_k.
+    """
     times = log.sample_times()
     data = log.data()
-    # Drake logs once at initialization (t = 0, before the first update) and then
-    # after each periodic update; keep the last record of each sample time.
-    keep = np.r_[np.diff(times) > 0, True]
+    keep = np.r_[np.diff(times) > 0, True]  # one record per time
     times, data = times[keep], data[:, keep]
-    columns = {"t": times.copy()}
+    return times[:-1].copy(), data[:, 1:]
+
+
+def _axis_columns(log, n):
+    """The axis computer's log port -> run columns: row k is what the axis computer
+    received and measured at t_k and the torque it commanded then."""
+    times, data = _sampled_log(log)
+    columns = {"t": times}
     for b, field in enumerate(LOG_FIELDS):
         for i in range(n):
             columns[f"{field}_{i + 1}"] = data[b * n + i].copy()
@@ -133,10 +143,7 @@ def _axis_columns(log, n):
 
 
 def _camera_columns(log):
-    times = log.sample_times()
-    data = log.data()
-    keep = np.r_[np.diff(times) > 0, True]
-    times, data = times[keep], data[:, keep]
+    times, data = _sampled_log(log)
     visible = data[3] > 0.5
     cols = {"t": times.copy()}
     for i, axis in enumerate("xyz"):

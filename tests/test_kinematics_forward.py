@@ -1,0 +1,99 @@
+"""Forward kinematics: plant vs the closed-form DH product (eqs 3.1-3.18) vs eq 3.19."""
+
+import numpy as np
+import pytest
+
+from cornerlab.kinematics.forward import dh_frames, forward_points, plant_points
+from cornerlab.models.robot_params import default_robot
+from cornerlab.models.robot_plant import make_robot_plant
+
+TOL = 1e-12  # m (positions) and dimensionless (rotation entries): rounding only
+
+
+def variant_robot():
+    """Other lengths, reversed joints, encoder zero errors, a tool offset: every DH input used."""
+    p = default_robot()
+    p.name = "variant"
+    for i, (d, a) in enumerate([(0.5, 0.17), (0.0, 0.5), (0.0, 0.0), (0.63, 0.0), (0.0, 0.0),
+                                 (0.08, 0.0)]):
+        p.joints[i].d, p.joints[i].a = d, a
+    p.joints[1].sign = -1.0
+    p.joints[4].sign = -1.0
+    for i, z in enumerate([0.01, -0.02, 0.015, 0.03, -0.01, 0.02]):
+        p.joints[i].zero_offset = z
+    p.tool.tracked_point = [0.01, -0.02, 0.07]
+    return p
+
+
+def random_configs(params, n, seed):
+    rng = np.random.default_rng(seed)
+    lo = np.array([j.position_limits[0] for j in params.joints])
+    hi = np.array([j.position_limits[1] for j in params.joints])
+    return rng.uniform(lo, hi, size=(n, params.num_joints))
+
+
+@pytest.mark.parametrize("make_params", [default_robot, variant_robot])
+def test_plant_equals_dh_product_at_random_configurations(make_params):
+    params = make_params()
+    model = make_robot_plant(params)
+    context = model.plant.CreateDefaultContext()
+    for q in random_configs(params, 120, seed=7):
+        frames = dh_frames(params, q)
+        plant = plant_points(model, q, context)
+        for i, body in enumerate(model.bodies):
+            X_plant = body.body_frame().CalcPoseInWorld(context).GetAsMatrix4()
+            np.testing.assert_allclose(X_plant, frames[i], atol=TOL, rtol=0,
+                                       err_msg=f"DH frame {i} at q = {q}")
+        closed = forward_points(params, q)
+        for name in ("flange", "wrist_center", "tool"):
+            np.testing.assert_allclose(plant[name], closed[name], atol=TOL, rtol=0,
+                                       err_msg=f"{name} at q = {q}")
+
+
+def test_zero_configuration_points():
+    params = default_robot()
+    pts = forward_points(params, np.zeros(6))
+    a1, d1, a2, d4, d6 = 0.15, 0.4865, 0.475, 0.6, 0.065  # Table 3.1
+    np.testing.assert_allclose(pts["wrist_center"], [a1 + d4, 0.0, d1 + a2], atol=TOL, rtol=0)
+    # q5 = 0 points the flange along the forearm (+x0), the tool 50 mm further out.
+    np.testing.assert_allclose(pts["flange"], [a1 + d4 + d6, 0.0, d1 + a2], atol=TOL, rtol=0)
+    np.testing.assert_allclose(pts["tool"], [a1 + d4 + d6 + 0.05, 0.0, d1 + a2], atol=TOL, rtol=0)
+    frames = dh_frames(params, np.zeros(6))
+    assert len(frames) == 7
+    np.testing.assert_array_equal(frames[0], np.eye(4))
+
+
+def test_flange_equals_thesis_eq_3_19():
+    """o_6 as printed in the thesis (eq 3.19, nominal offsets folded in), to 1e-12 m."""
+    params = default_robot()
+    a1, d1, a2, d4, d6 = 0.15, 0.4865, 0.475, 0.6, 0.065
+    for q in random_configs(params, 50, seed=3):
+        c1, c2, c3, c4, c5, c6 = np.cos(q)
+        s1, s2, s3, s4, s5, s6 = np.sin(q)
+        o6 = [
+            a1 * c1 + d6 * (c5 * (c1 * c2 * c3 - c1 * s2 * s3)
+                            - s5 * (s1 * s4 + c4 * (c1 * c2 * s3 + c1 * c3 * s2)))
+            + d4 * (c1 * c2 * c3 - c1 * s2 * s3) + a2 * c1 * s2,
+            a1 * s1 + d6 * (c5 * (c2 * c3 * s1 - s1 * s2 * s3)
+                            + s5 * (c1 * s4 - c4 * (c2 * s1 * s3 + c3 * s1 * s2)))
+            + d4 * (c2 * c3 * s1 - s1 * s2 * s3) + a2 * s1 * s2,
+            d1 + a2 * c2 - d4 * (c2 * s3 + c3 * s2)
+            - d6 * (c5 * (c2 * s3 + c3 * s2) + c4 * s5 * (c2 * c3 - s2 * s3)),
+        ]
+        np.testing.assert_allclose(forward_points(params, q)["flange"], o6, atol=TOL, rtol=0)
+
+
+def test_tool_is_flange_pose_times_tracked_point():
+    params = variant_robot()
+    q = random_configs(params, 1, seed=11)[0]
+    X = dh_frames(params, q)[-1]
+    expected = X[:3, :3] @ np.array(params.tool.tracked_point) + X[:3, 3]
+    np.testing.assert_allclose(forward_points(params, q)["tool"], expected, atol=TOL, rtol=0)
+
+
+def test_wrong_joint_vector_is_rejected():
+    params = default_robot()
+    with pytest.raises(ValueError, match=r"shape \(5,\), expected \(6,\)"):
+        dh_frames(params, np.zeros(5))
+    with pytest.raises(ValueError, match=r"joint 3 \(joint_3\) is nan"):
+        forward_points(params, [0, 0, np.nan, 0, 0, 0])
