@@ -49,8 +49,14 @@ def simulate_station(station, context_setup, duration, *, safety: SafetyLimits |
     plant_context = plant.GetMyContextFromRoot(context)
     axis_context = station.axis_computer.GetMyContextFromRoot(context)
     stop = {"reason": ""}
+    check_period = station.config.axis.period
+    next_check = [0.0]
 
     def monitor(root_context):
+        # Check once per axis-computer sample, as ExtCtrl does, not every plant step.
+        if root_context.get_time() < next_check[0]:
+            return EventStatus.Succeeded()
+        next_check[0] = root_context.get_time() + 0.999 * check_period
         q = plant.GetPositions(plant_context)
         if not np.all(np.isfinite(q)):
             stop["reason"] = f"non-finite robot state at t = {root_context.get_time():.4f} s"

@@ -11,7 +11,7 @@
 #  * Table 4.2 gives r_{i-1,ci}, the vector from the origin of frame i-1 to the centre
 #    of mass, in frame i (Spong's Newton-Euler notation of sec 3.2; r_{0,1} = [a1,-d1,0]
 #    of eq 4.37 confirms the frame). Stored here: r_{i-1,ci} - r_{i-1,i}, the centre of
-#    mass from the link's own origin.
+#    mass from the link's own origin (link 3: r_{2,c3} itself, DH frame 3 sits at the elbow).
 #  * The inertia matrices are not in one unit. Read as kg*mm^2, I_1 = 1.08 kg m^2 for the
 #    104 kg link 1 (radius of gyration 0.10 m) and I_3 = 0.25..0.39 kg m^2 for the 51 kg
 #    link 3 (0.08 m) are plausible, but I_2 would be 689 kg m^2 for a 20 kg, 0.475 m

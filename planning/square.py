@@ -16,8 +16,8 @@ class SquareConfig:
                                  [0.0, -1.0, 0.0]])
     # q4..q6 held during the square. Joint 5 is "flipped up" so the tool faces the
     # camera (sec 7.1); at this low pose a vertical tool would need q5 = -3.3 rad,
-    # beyond Table 2.2's -2.0071, so the tool is tilted as far up as the limit allows
-    # with 0.1 rad margin.
+    # beyond Table 2.2's -2.0071, so the tool is tilted up as far as the limit allows
+    # with 0.1 rad margin: it then points forward, 8 degrees above horizontal.
     wrist_angles: list[float] = dc.field(default_factory=lambda: [0.0, -1.9, 0.0])
 
     def corners(self) -> np.ndarray:

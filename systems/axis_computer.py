@@ -283,6 +283,7 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
             x = context.get_discrete_state(self._state_index).get_value()
             return x[self._layout["integral"]].copy()
 
+    AxisComputer.__qualname__ = "AxisComputer"  # reads well in rendered diagrams
     return AxisComputer()
 
 

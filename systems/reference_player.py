@@ -49,4 +49,5 @@ def make_reference_player(period, q_ref, qd_ref, tau_ff, name="reference"):
             k = context.get_discrete_state(self._index).get_value()[0]
             discrete_state.get_mutable_vector(self._index).SetAtIndex(0, k + 1)
 
+    ReferencePlayer.__qualname__ = "ReferencePlayer"  # reads well in rendered diagrams
     return ReferencePlayer()

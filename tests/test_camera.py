@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from cornerlab.models.robot_params import default_robot
 from cornerlab.models.robot_plant import dh_transform, make_robot_plant
 from cornerlab.systems.camera import (

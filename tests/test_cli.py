@@ -1,0 +1,58 @@
+"""The command line: instant help, JSON outputs, clear errors, rendering."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cornerlab.cli import main
+
+
+def test_help_does_not_import_pydrake():
+    # `cornerlab --help` must answer at once: nothing heavy is imported at start-up.
+    code = ("import sys, cornerlab.cli as c; c.build_parser().format_help(); "
+            "print('pydrake' in sys.modules, 'numpy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_fk_prints_the_three_points(capsys):
+    from cornerlab.kinematics.forward import forward_points
+    from cornerlab.models.robot_params import default_robot
+
+    q = [0.1, 0.9, 0.6, 0.2, -1.5, 0.3]
+    assert main(["kinematics", "fk", "--q", ",".join(map(str, q))]) == 0
+    got = json.loads(capsys.readouterr().out)
+    expected = forward_points(default_robot(), q)
+    for key in ("flange", "wrist_center", "tool"):
+        np.testing.assert_allclose(got[key], expected[key], atol=1e-15)
+
+
+def test_ik_round_trip_and_errors(capsys):
+    assert main(["kinematics", "ik", "--xyz", "0.45,0,0.13"]) == 0
+    solutions = json.loads(capsys.readouterr().out)["solutions"]
+    assert any(s["within_limits"] for s in solutions)
+    assert main(["kinematics", "ik", "--xyz", "3,0,0"]) == 2
+    assert "unreachable" in capsys.readouterr().err
+    assert main(["kinematics", "fk", "--q", "0,3,0,0,0,0"]) == 2
+    assert "joint 2" in capsys.readouterr().err
+
+
+def test_render_list_and_dot_fallback(tmp_path, capsys, monkeypatch):
+    assert main(["render", "--list"]) == 0
+    assert "square_abb" in capsys.readouterr().out
+    import shutil
+
+    monkeypatch.setattr(shutil, "which", lambda name: None)  # no Graphviz
+    assert main(["render", "square_abb", "--out", str(tmp_path / "g.svg")]) == 0
+    assert "wrote the .dot source" in capsys.readouterr().out
+    text = (tmp_path / "g.dot").read_text()
+    assert "axis_computer" in text and "camera" in text and "digraph" in text
+
+
+@pytest.mark.skipif(__import__("shutil").which("dot") is None, reason="Graphviz not installed")
+def test_render_svg(tmp_path):
+    assert main(["render", "square_abb", "--out", str(tmp_path / "g.svg")]) == 0
+    assert "<svg" in (tmp_path / "g.svg").read_text()
