@@ -20,9 +20,17 @@ def _square_abb():
     return build_square_station(robot, plan_abb_reference(belief, config), config).diagram
 
 
+def _robot_view():
+    from cornerlab.diagrams.visualize import build_view_diagram
+    from cornerlab.models.robot_params import default_robot
+
+    return build_view_diagram(default_robot()).diagram
+
+
 # name -> (builder returning a Diagram, description)
 DIAGRAMS = {
     "square_abb": (_square_abb, "10 cm square, RAPID MoveL references + ABB axis computer"),
+    "robot_view": (_robot_view, "the robot's visual geometry drawn in Meshcat (cornerlab show)"),
 }
 
 
