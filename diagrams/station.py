@@ -24,7 +24,9 @@ from cornerlab.systems.axis_computer import ABB_SAMPLE_PERIOD, AxisComputerConfi
 def _default_camera_config():
     from cornerlab.systems.camera import CameraConfig
 
-    return CameraConfig()
+    # Sampled with the axis computer: the plant's state exists only at its steps, so a
+    # camera between steps would see a held (up to 1 ms old) state, ~0.3 mm at 0.3 m/s.
+    return CameraConfig(sample_period=ABB_SAMPLE_PERIOD)
 
 
 @dc.dataclass
@@ -48,19 +50,25 @@ class Station:
     camera_logger: object
     state_logger: object | None
     config: StationConfig
+    drivetrain: object | None = None  # elastic gears, when the robot has transmissions
+    robot_params: object = None  # the robot's full parameters (with its effects)
 
 
 def build_station(robot_params, reference_source_factory, config: StationConfig | None = None,
-                  robot_effects=(), feedforward_terms=(), name="station"):
+                  robot_effects=(), feedforward_terms=(), name="station", connect_reference=None):
     """Wire plant, axis computer, reference and camera.
 
     reference_source_factory(builder) must add a system with output ports q_ref, qd_ref,
-    tau_ff (and optionally kp, kv, ki) and return it; each entry of robot_effects is a
+    tau_ff (and optionally kp, kv, ki) and return it; the robot's friction
+    (robot_params.friction, when given) is always added; each entry of robot_effects is a
     callable (builder, plant, robot_model) -> OutputPort of a generalized force (nv),
     summed into the plant's applied_generalized_force input; each entry of
     feedforward_terms is a callable (builder, reference, axis_computer) -> OutputPort (n)
     added to the reference's tau_ff before the axis computer (e.g. the friction
     compensator, which reads reference.qd_ref and axis_computer.velocity_estimate).
+    connect_reference(builder, reference, axis_computer), if given, is called once both
+    exist, to wire a reference source that reads the axis computer's measurements
+    (the orbital controller reads encoder_position and velocity_estimate, as ExtCtrl).
     """
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.framework import DiagramBuilder
@@ -71,15 +79,41 @@ def build_station(robot_params, reference_source_factory, config: StationConfig 
     from cornerlab.systems.camera import Camera
 
     config = config or StationConfig()
+    effects_params = robot_params.effects
+    # The drive and the camera are the robot's too: a model file's drive effects (hidden
+    # integrator, extra dead time) and camera registration override the study's config.
+    axis_config = dc.replace(config.axis)
+    if effects_params.hidden_ki:
+        axis_config.hidden_ki = list(effects_params.hidden_ki)
+    axis_config.reference_delay_samples += int(effects_params.extra_delay_samples)
+    camera_config = dc.replace(config.camera)
+    if any(effects_params.camera_translation) or any(effects_params.camera_rpy):
+        camera_config.registration_translation = list(effects_params.camera_translation)
+        camera_config.registration_rpy = list(effects_params.camera_rpy)
+
+    steps_per_frame = camera_config.sample_period / config.plant_time_step
+    if abs(steps_per_frame - round(steps_per_frame)) > 1e-6 or round(steps_per_frame) < 1:
+        raise ValueError(
+            f"camera sample_period {camera_config.sample_period} s is not a whole number of "
+            f"plant steps ({config.plant_time_step} s): between steps the camera would see a "
+            "held state. Use a multiple of the plant step (e.g. the axis period 0.004032).")
+
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", MultibodyPlant(config.plant_time_step))
-    robot = add_robot(plant, robot_params)
+    transmissions = list(effects_params.transmissions)
+    if transmissions:
+        from cornerlab.systems.drivetrain import link_side_params
+
+        # The motor inertia of a joint with a transmission lives in the drivetrain.
+        robot = add_robot(plant, link_side_params(robot_params, transmissions))
+    else:
+        robot = add_robot(plant, robot_params)
     plant.Finalize()
     n = robot.nq
 
     gear = [j.gear_ratio for j in robot_params.joints]
     tau_max = [j.torque_limit for j in robot_params.joints]
-    axis = builder.AddNamedSystem("axis_computer", make_axis_computer(config.axis, gear, tau_max))
+    axis = builder.AddNamedSystem("axis_computer", make_axis_computer(axis_config, gear, tau_max))
     reference = reference_source_factory(builder)
     for port in ("q_ref", "qd_ref"):
         builder.Connect(reference.GetOutputPort(port), axis.GetInputPort(port))
@@ -95,14 +129,38 @@ def build_station(robot_params, reference_source_factory, config: StationConfig 
     for port in ("kp", "kv", "ki"):
         if reference.HasOutputPort(port):
             builder.Connect(reference.GetOutputPort(port), axis.GetInputPort(port))
+    if connect_reference is not None:
+        connect_reference(builder, reference, axis)
 
-    # The motor encoders see the motor shaft; on a rigid joint that is q.
-    split = builder.AddNamedSystem("state_split", Demultiplexer([n, n]))
-    builder.Connect(plant.get_state_output_port(), split.get_input_port())
-    builder.Connect(split.get_output_port(0), axis.motor_position)
-    builder.Connect(axis.torque, plant.get_actuation_input_port())
+    effects = list(robot_effects)
+    drivetrain = None
+    if transmissions:
+        from cornerlab.systems.drivetrain import connect_drivetrain, make_drivetrain
 
-    forces = [effect(builder, plant, robot) for effect in robot_effects]
+        # Elastic gears with backlash: the encoder sees the motor, the link follows.
+        drivetrain = builder.AddNamedSystem("drivetrain", make_drivetrain(
+            robot_params, transmissions, config.plant_time_step))
+        builder.Connect(axis.torque, drivetrain.GetInputPort("torque_command"))
+        builder.Connect(drivetrain.GetOutputPort("motor_position"), axis.motor_position)
+        gear_force = connect_drivetrain(builder, plant, drivetrain)
+        effects.append(lambda b, p, r: gear_force)
+    else:
+        # The motor encoders see the motor shaft; on a rigid joint that is q.
+        split = builder.AddNamedSystem("state_split", Demultiplexer([n, n]))
+        builder.Connect(plant.get_state_output_port(), split.get_input_port())
+        builder.Connect(split.get_output_port(0), axis.motor_position)
+        builder.Connect(axis.torque, plant.get_actuation_input_port())
+
+    if robot_params.friction:
+        # The robot's own friction is part of the robot, not an option of the study.
+        from cornerlab.systems.robot_friction import friction_effect
+
+        effects.insert(0, friction_effect)
+    if effects_params.static_torques:
+        from cornerlab.systems.static_torque import static_torque_effect
+
+        effects.append(static_torque_effect(effects_params.static_torques))
+    forces = [effect(builder, plant, robot) for effect in effects]
     if len(forces) == 1:
         builder.Connect(forces[0], plant.get_applied_generalized_force_input_port())
     elif forces:
@@ -111,14 +169,14 @@ def build_station(robot_params, reference_source_factory, config: StationConfig 
             builder.Connect(port, total.get_input_port(i))
         builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
 
-    camera = builder.AddNamedSystem("camera", Camera(plant, robot.tool_frame, config.camera))
+    camera = builder.AddNamedSystem("camera", Camera(plant, robot.tool_frame, camera_config))
     builder.Connect(plant.get_state_output_port(), camera.GetInputPort("robot_state"))
 
-    T = config.axis.period
+    T = axis_config.period
     axis_logger = LogVectorOutput(axis.log, builder, T)
     axis_logger.set_name("axis_log")
     camera_logger = LogVectorOutput(camera.GetOutputPort("measurement"), builder,
-                                    config.camera.sample_period)
+                                    camera_config.sample_period)
     camera_logger.set_name("camera_log")
     state_logger = None
     if config.log_plant_state:
@@ -127,7 +185,7 @@ def build_station(robot_params, reference_source_factory, config: StationConfig 
     diagram = builder.Build()
     diagram.set_name(name)
     return Station(diagram, plant, robot, axis, camera, reference, axis_logger, camera_logger,
-                   state_logger, config)
+                   state_logger, config, drivetrain, robot_params)
 
 
 def player_factory(period, q_ref, qd_ref, tau_ff):
@@ -142,9 +200,24 @@ def player_factory(period, q_ref, qd_ref, tau_ff):
 
 
 def initial_robot_state(station, context, q0, tau_ff0):
-    """Robot at rest at q0, axis computer settled there (ExtCtrl's switch to "obtain")."""
+    """Robot at rest at q0, axis computer settled there (ExtCtrl's switch to "obtain").
+
+    q0 is what the encoders read. With elastic gears the encoders see the motors: the
+    links then hang behind them by the deflection that carries the resting torque.
+    """
+    q0 = np.asarray(q0, float)
+    q_link = q0.copy()
+    if station.drivetrain is not None:
+        from cornerlab.systems.drivetrain import preload_deflection
+
+        for tr in station.drivetrain.resolved:
+            j = tr.joint - 1
+            q_link[j] -= preload_deflection(tau_ff0[j], tr.stiffness, tr.backlash)
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
-    station.plant.SetPositions(plant_context, np.asarray(q0, float))
+    station.plant.SetPositions(plant_context, q_link)
     station.plant.SetVelocities(plant_context, np.zeros(len(q0)))
     axis_context = station.axis_computer.GetMyMutableContextFromRoot(context)
     station.axis_computer.initialize(axis_context, q0, tau_ff0)
+    if station.drivetrain is not None:
+        dt_context = station.drivetrain.GetMyMutableContextFromRoot(context)
+        station.drivetrain.initialize(dt_context, q_link, tau_ff0)

@@ -89,6 +89,51 @@ tool:
     - [0.04, 0.0, 0.04]
     - [-0.02, 0.035, 0.04]
     - [-0.02, -0.035, 0.07]
+# Joint friction (the robot's truth; controllers never read it, they use an identified
+# map, models/friction_map_*.yaml). Schema: JointFriction in robot_params.py, joint side,
+# N m and rad/s; levels are magnitudes, "_pos"/"_neg" the two directions (real gears are
+# not symmetric, figs 4.1-4.3 show different branches).
+# What the magnitudes rest on (the thesis prints no friction numbers, its maps are plots):
+#  * Calibrated to the thesis' own PD validation (sec 4.1.2, Ki = 0, 0.5 rad/s), whose
+#    error bands without feedforward were 7.2, 6.0 and 14e-4 rad on joints 1-3: with
+#    cornerlab's reading of Table 2.1 (systems/axis_computer.py, Kv' = N kv) these levels
+#    give this twin's simulated PD bands of the same size (diagrams/friction_experiments).
+#    At a reversal friction jumps by Fs+ + Fs-; the static estimate (Fs+ + Fs-) / (N kv Kp)
+#    is ~0.55x the simulated band, the rest is the overshoot of the lightly damped loops.
+#    Joint 3's low Kv (Table 2.1) is why the thesis saw its largest friction effect there.
+#  * So the twin's friction explains the thesis' whole PD band (the real robot has other
+#    errors too). It is low for real hardware: published ABB data for the larger IRB 2400
+#    (reference-global.com, doi 10.2478/ama-2025-0064) has Fc 17-31 N m on axes 1-3, and a
+#    small AC servo's own losses through 120:1 are several N m. Friction that large would,
+#    with the gains read as here, give errors 10-20x the thesis' bands: the thesis' data
+#    bound the friction this twin's loops may see (or the gain reading is too soft).
+#  * Shape: Stribeck bump Fs ~ 1.3 Fc with vs 0.08-0.15 rad/s, inside Table 4.1's
+#    0.05-0.9 rad/s so the identification sees it; viscous so that friction roughly
+#    doubles between 0.3 and 0.9 rad/s, as gear oil does; + about 15 % above -.
+#  * Wrist joints 4-6: a fifth to a tenth of axes 1-2 (smaller motors and gears), not
+#    identified (thesis sec 4.1: coupled wrist gearing).
+#  * smoothing_velocity 5 mrad/s: smooth through zero, 10x below Table 4.1's lowest speed,
+#    and slope Fs / v_eps small enough for the 1 ms plant step (h * slope / M < 1 on every
+#    joint; the friction force is applied explicitly, at the start of each step).
+friction:
+  - {coulomb_pos: 0.75, coulomb_neg: 0.64, static_pos: 0.98, static_neg: 0.84,
+     stribeck_velocity_pos: 0.15, stribeck_velocity_neg: 0.12,
+     viscous_pos: 0.92, viscous_neg: 0.81, smoothing_velocity: 0.005}
+  - {coulomb_pos: 0.57, coulomb_neg: 0.47, static_pos: 0.75, static_neg: 0.62,
+     stribeck_velocity_pos: 0.10, stribeck_velocity_neg: 0.12,
+     viscous_pos: 1.04, viscous_neg: 0.88, smoothing_velocity: 0.005}
+  - {coulomb_pos: 0.25, coulomb_neg: 0.21, static_pos: 0.33, static_neg: 0.275,
+     stribeck_velocity_pos: 0.08, stribeck_velocity_neg: 0.10,
+     viscous_pos: 0.44, viscous_neg: 0.385, smoothing_velocity: 0.005}
+  - {coulomb_pos: 0.17, coulomb_neg: 0.14, static_pos: 0.22, static_neg: 0.19,
+     stribeck_velocity_pos: 0.10, stribeck_velocity_neg: 0.10,
+     viscous_pos: 0.11, viscous_neg: 0.10, smoothing_velocity: 0.005}
+  - {coulomb_pos: 0.14, coulomb_neg: 0.12, static_pos: 0.18, static_neg: 0.16,
+     stribeck_velocity_pos: 0.10, stribeck_velocity_neg: 0.10,
+     viscous_pos: 0.08, viscous_neg: 0.07, smoothing_velocity: 0.005}
+  - {coulomb_pos: 0.07, coulomb_neg: 0.055, static_pos: 0.09, static_neg: 0.07,
+     stribeck_velocity_pos: 0.10, stribeck_velocity_neg: 0.10,
+     viscous_pos: 0.033, viscous_neg: 0.028, smoothing_velocity: 0.005}
 notes: >-
   Nominal parameters from the thesis (Tables 2.2, 3.1, 4.2; eqs 4.34-4.42) with the
-  documented estimates above for base, links 4-6, tool and drives.
+  documented estimates above for base, links 4-6, tool, drives and joint friction.

@@ -3,7 +3,8 @@
 A robot is described by its standard Denavit-Hartenberg table (thesis eq 3.1,
 A_i = Rot_z(theta_i) Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i) with
 theta_i = sign_i * q_i + theta_offset_i + zero_offset_i), one rigid link per
-joint, a drive per joint (gear ratio, rotor inertia, torque limit) and a tool.
+joint, a drive per joint (gear ratio, rotor inertia, torque limit), a tool and,
+optionally, the joints' friction (the robot's truth: systems/robot_friction.py).
 Everything is SI and expressed in the link's own DH frame, so a variant robot
 (other link lengths, joint zero offsets, masses, payload, tool) is a YAML file,
 never hand-edited XML. Loaded and saved with Drake's typed YAML.
@@ -12,7 +13,10 @@ never hand-edited XML. Loaded and saved with Drake's typed YAML.
 
 import copy
 import dataclasses as dc
+import math
 from pathlib import Path
+
+from cornerlab.models.effects import RobotEffects
 
 MODELS_DIR = Path(__file__).resolve().parent
 
@@ -60,6 +64,30 @@ class ToolParams:
 
 
 @dc.dataclass
+class JointFriction:
+    """Joint-side friction torque of one joint, direction dependent (N m, rad/s).
+
+    Per direction s (pos: v > 0, neg: v < 0; levels are magnitudes, >= 0):
+        f_s(v) = [Fc_s + (Fs_s - Fc_s) exp(-(v / vs_s)^2)] tanh(v / v_eps) + b_s v,
+    blended smoothly across v = 0 (systems/robot_friction.py, `friction_torque`).
+    """
+
+    coulomb_pos: float = 0.0  # N m, Coulomb level Fc for v > 0
+    coulomb_neg: float = 0.0  # N m, magnitude for v < 0
+    static_pos: float = 0.0  # N m, Stribeck (breakaway) level Fs as v -> 0+
+    static_neg: float = 0.0  # N m, magnitude as v -> 0-
+    stribeck_velocity_pos: float = 0.1  # rad/s, vs: width of the Stribeck bump
+    stribeck_velocity_neg: float = 0.1  # rad/s
+    viscous_pos: float = 0.0  # N m s/rad
+    viscous_neg: float = 0.0  # N m s/rad
+    smoothing_velocity: float = 0.005  # rad/s, v_eps: tanh width of the zero crossing
+
+    LEVELS = ("coulomb_pos", "coulomb_neg", "static_pos", "static_neg", "viscous_pos",
+              "viscous_neg")
+    VELOCITIES = ("stribeck_velocity_pos", "stribeck_velocity_neg", "smoothing_velocity")
+
+
+@dc.dataclass
 class RobotParams:
     """A whole serial robot."""
 
@@ -72,6 +100,12 @@ class RobotParams:
     # Index (0-based) of the DH frame whose origin is the wrist centre
     # (the point the 3-DOF model of thesis sections 4.2 and 5.3 positions).
     wrist_center_frame: int = 4
+    # One entry per joint, or empty for a frictionless robot. The robot's truth: the
+    # controllers never read it (they use an identified friction map, if any).
+    friction: list[JointFriction] = dc.field(default_factory=list)
+    # What a real robot has and the nominal model lacks (transmissions, balancer torques,
+    # drive and camera deviations): models/effects.py. Empty for the nominal robot.
+    effects: RobotEffects = dc.field(default_factory=RobotEffects)
     notes: str = ""
 
     @property
@@ -104,6 +138,25 @@ class RobotParams:
                 raise ValueError(f"link {i} ({link.name}): com needs 3 and inertia 6 numbers")
         if not 0 < self.wrist_center_frame <= self.num_joints:
             raise ValueError(f"wrist_center_frame {self.wrist_center_frame} out of range")
+        self._validate_friction()
+
+    def _validate_friction(self) -> None:
+        if not self.friction:
+            return
+        if len(self.friction) != self.num_joints:
+            raise ValueError(f"robot {self.name!r}: friction has {len(self.friction)} entries "
+                             f"for {self.num_joints} joints (give one per joint, or none)")
+        for i, (j, f) in enumerate(zip(self.joints, self.friction, strict=True), start=1):
+            for field in JointFriction.LEVELS:
+                value = getattr(f, field)
+                if not (math.isfinite(value) and value >= 0):
+                    raise ValueError(f"joint {i} ({j.name}) friction: {field} must be a finite "
+                                     f"number >= 0, got {value}")
+            for field in JointFriction.VELOCITIES:
+                value = getattr(f, field)
+                if not (math.isfinite(value) and value > 0):
+                    raise ValueError(f"joint {i} ({j.name}) friction: {field} must be > 0 "
+                                     f"rad/s, got {value}")
 
     def copy(self) -> "RobotParams":
         return copy.deepcopy(self)

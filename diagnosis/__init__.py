@@ -1,0 +1,1 @@
+"""Measured data in, the cause out: replay, residuals, the effect catalog, selection."""

@@ -1,0 +1,142 @@
+"""Replay a measured run through a model: what would this model have measured?
+
+The replay diagram is the station with the model as the robot and the run's own
+logged references, feedforward and gains played into the axis computer (what ExtCtrl
+sent), camera noise off. It produces the run's signals: encoder position, torque
+command and camera position. The residual channels are measured minus replayed.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+
+CHANNELS = ("encoder", "torque", "camera", "link")
+
+
+@dc.dataclass
+class Replay:
+    t: np.ndarray
+    q: np.ndarray  # (N, n) encoder
+    tau: np.ndarray
+    camera_t: np.ndarray
+    camera_xyz: np.ndarray
+    q_link: np.ndarray  # the model's link positions (true state), (N, n)
+    complete: bool
+    stop_reason: str
+
+
+def replay_run(run, model, *, progress=False, station_config=None):
+    """Simulate `model` (RobotParams, possibly extended) driven by the run's logs."""
+    from cornerlab.diagrams.simulate import SafetyLimits, simulate_station
+    from cornerlab.diagrams.station import StationConfig, build_station, initial_robot_state
+    from cornerlab.systems.reference_player import make_reference_player
+
+    config = station_config or StationConfig()
+    config.camera.noise_sigma_per_axis = 0.0
+    config.camera.occlusion_probability = 0.0
+    config.axis.period = run.meta.period
+    config.plant_time_step = run.meta.period / 4
+    # The replayed camera samples with the axis computer (then interpolated to the run's
+    # camera times): noise-free, it is just the model's tool point.
+    config.camera.sample_period = run.meta.period
+    for name in ("kp", "kv", "ki"):
+        if name in run.meta.gains:
+            setattr(config.axis, name, list(run.meta.gains[name]))
+    q_ref, qd_ref, tau_ff = run.matrix("q_ref"), run.matrix("qd_ref"), run.matrix("tau_ff")
+    scheduled = {g: run.matrix(g) for g in ("kp", "kv", "ki") if run.matrix(g) is not None}
+
+    def reference_factory(builder):
+        player = make_reference_player(run.meta.period, q_ref, qd_ref, tau_ff, name="replay")
+        if scheduled:
+            raise ValueError("replay of runs with per-sample gain columns is not supported yet")
+        return builder.AddNamedSystem("replay", player)
+
+    station = build_station(model, reference_factory, config, name="replay")
+    duration = float(run.t[-1] - run.t[0]) + run.meta.period
+    result = simulate_station(
+        station, lambda st, c: initial_robot_state(st, c, q_ref[0], tau_ff[0]), duration,
+        safety=SafetyLimits(max_tracking_error=0.5), progress=progress,
+        description="replay")
+    n = run.num_joints
+    k = min(len(result.axis["t"]), len(run.t))
+    q = np.column_stack([result.axis[f"q_{i + 1}"][:k] for i in range(n)])
+    tau = np.column_stack([result.axis[f"tau_{i + 1}"][:k] for i in range(n)])
+    link = np.column_stack([np.interp(result.axis["t"][:k], result.true_state["t"],
+                                      result.true_state[f"q_true_{i + 1}"]) for i in range(n)])
+    cam = result.camera
+    return Replay(t=result.axis["t"][:k], q=q, tau=tau, camera_t=cam["t"],
+                  camera_xyz=np.column_stack([cam["x"], cam["y"], cam["z"]]), q_link=link,
+                  complete=result.complete, stop_reason=result.stop_reason)
+
+
+@dc.dataclass
+class Residuals:
+    """Measured minus replayed, per channel, with the held-out masks."""
+
+    t: np.ndarray
+    encoder: np.ndarray  # (N, n) rad
+    torque: np.ndarray  # (N, n) N m
+    camera_t: np.ndarray | None
+    camera: np.ndarray | None  # (M, 3) m
+    link: np.ndarray | None  # (N, n) rad, where link encoders exist
+    holdout: np.ndarray  # (N,) bool
+    camera_holdout: np.ndarray | None
+
+
+def residuals(signals, replay: Replay) -> Residuals:
+    k = min(len(signals.t), len(replay.t))
+    enc = signals.q[:k] - replay.q[:k]
+    tau = signals.tau[:k] - replay.tau[:k]
+    cam_t = cam = cam_hold = None
+    if signals.camera_xyz is not None and len(signals.camera_t):
+        cam_t = signals.camera_t
+        predicted = np.column_stack([np.interp(cam_t, replay.camera_t, replay.camera_xyz[:, i])
+                                     for i in range(3)])
+        cam = signals.camera_xyz - predicted
+        cam_hold = ~signals.camera_fit
+    link = None
+    if signals.q_link is not None:
+        link = signals.q_link[:k] - replay.q_link[:k]
+    return Residuals(t=signals.t[:k], encoder=enc, torque=tau, camera_t=cam_t, camera=cam,
+                     link=link, holdout=~signals.fit[:k], camera_holdout=cam_hold)
+
+
+def channel_rms(res: Residuals, which="holdout") -> dict:
+    """RMS per channel over the held-out (or fitting, or all) samples.
+
+    encoder and link: RMS over joints and samples (rad); torque: N m; camera: RMS of the
+    3-D distance (m).
+    """
+    def pick(mask):
+        if which == "all":
+            return np.ones_like(mask, bool)
+        return mask if which == "holdout" else ~mask
+
+    out = {}
+    m = pick(res.holdout)
+    out["encoder"] = float(np.sqrt(np.nanmean(res.encoder[m] ** 2)))
+    out["torque"] = float(np.sqrt(np.nanmean(res.torque[m] ** 2)))
+    if res.camera is not None:
+        mc = pick(res.camera_holdout)
+        out["camera"] = float(np.sqrt(np.nanmean(np.sum(res.camera[mc] ** 2, axis=1))))
+    if res.link is not None:
+        cols = np.isfinite(res.link).any(axis=0)
+        out["link"] = float(np.sqrt(np.nanmean(res.link[m][:, cols] ** 2)))
+    return out
+
+
+def combine_rms(per_run: list[dict]) -> dict:
+    """Pool the per-run RMS values (mean square over runs)."""
+    keys = set().union(*per_run) if per_run else set()
+    return {k: float(np.sqrt(np.mean([r[k] ** 2 for r in per_run if k in r]))) for k in keys}
+
+
+def gains(extended: dict, nominal: dict, floor: float = 0.0) -> dict:
+    """gain = 1 - RMS(extended) / RMS(nominal) per channel (NaN where nominal is 0)."""
+    out = {}
+    for k, v in nominal.items():
+        if k in extended and v > floor:
+            out[k] = float(1.0 - extended[k] / v)
+        else:
+            out[k] = float("nan")
+    return out
