@@ -129,9 +129,10 @@ def _check_range(belief, ref, margin, name):
     for what, bad in (("position", (ref.q < lo) | (ref.q > hi)), ("speed", np.abs(ref.qd) > vmax)):
         if bad.any():
             k, j = np.argwhere(bad)[0]
+            value = ref.q[k, j] if what == "position" else ref.qd[k, j]
             raise ValueError(
-                f"{name} reference: joint {j + 1} {what} {ref.q[k, j] if what == 'position' else ref.qd[k, j]:.4f} at t = {ref.t[k]:.3f} s is outside "
-                f"its Table 2.2 range less a {margin} rad margin"
+                f"{name} reference: joint {j + 1} {what} {value:.4f} at t = {ref.t[k]:.3f} s "
+                f"is outside its Table 2.2 range (positions less a {margin} rad margin)"
             )
 
 
