@@ -239,19 +239,25 @@ def _whiten(residual_2d, fit_rows, floor_fraction=0.02, absolute_floor=1e-12):
     return white.ravel(), fit.ravel(), scale.ravel(), scales
 
 
-def build_channels(signals, belief, axis_config, *, joints_dyn=None):
-    """Every channel with its candidates: returns {channel name: (Channel, [Candidate])}."""
-    from cornerlab.kinematics.dynamics import RobotDynamics
-    from cornerlab.models.robot_plant import make_robot_plant
+def build_channels(signals, belief, axis_config):
+    """Every channel with its candidates, all around the same belief:
+    {channel name: (Channel, [Candidate])}. diagnose() builds them in sequence instead
+    (kinematics first), see there."""
+    out = {"controller": build_controller_channel(signals, belief, axis_config),
+           "dynamics": build_dynamics_channel(signals, belief, axis_config)}
+    camera = build_camera_channel(signals, belief, axis_config)
+    if camera is not None:
+        out["camera"] = camera
+    return out
 
+
+def build_controller_channel(signals, belief, axis_config):
+    """The drive law's residual, and the delay / hidden-integrator candidates."""
     n = belief.num_joints
     gear = [j.gear_ratio for j in belief.joints]
+    fit_rows = np.concatenate([s.fit for s in signals])
     eff = belief.effects
     hidden = list(eff.hidden_ki) if eff.hidden_ki else list(axis_config.hidden_ki)
-    d = axis_config.computation_delay_samples
-    fit_rows = np.concatenate([s.fit for s in signals])
-    out = {}
-
     # -- controller: one residual per extra-delay hypothesis; hidden Ki' regressors ---
     controller = {}
     for extra in range(0, 7):
@@ -282,18 +288,34 @@ def build_channels(signals, belief, axis_config, *, joints_dyn=None):
                                X=(col / scales).ravel()[:, None],
                                apply=_apply_hidden(j, hidden),
                                describe=_describe_hidden(j, hidden)))
-    out["controller"] = (chan, cands)
+    return chan, cands
 
+
+
+def build_dynamics_channel(signals, belief, axis_config):
+    """The inverse-dynamics residual, and the friction / payload / static-torque candidates.
+
+    With transmissions in the belief (named by the camera channel), the links are where
+    the gears' deflection puts them and the gears carry the motor torque less the
+    motor's inertia torque: the residual is evaluated on that link motion.
+    """
+    from cornerlab.kinematics.dynamics import RobotDynamics
+    from cornerlab.models.robot_plant import make_robot_plant
+
+    n = belief.num_joints
+    d = axis_config.computation_delay_samples
+    fit_rows = np.concatenate([s.fit for s in signals])
+    signals = [link_side_signals(s, belief, d) for s in signals]
+    rigid = _link_side_belief(belief)
     # -- dynamics --------------------------------------------------------------------
-    dynamics = RobotDynamics(make_robot_plant(belief))
-    r = dynamics_residual(signals, belief, d, dynamics)
+    dynamics = RobotDynamics(make_robot_plant(rigid))
+    r = dynamics_residual(signals, rigid, d, dynamics)
     white, fit, scale, scales = _whiten(r, fit_rows, absolute_floor=ABSOLUTE_FLOOR["dynamics"])
     chan = Channel("dynamics", white, fit, scale, "N m")
     cands = []
     v = np.vstack([s.qd for s in signals])
     q = np.vstack([s.q for s in signals])
-    joints = joints_dyn or range(1, n + 1)
-    for j in joints:
+    for j in range(1, n + 1):
         reg = friction_regressors(belief, v, j)
         X = np.zeros((len(v), n, 4))
         X[:, j - 1, :] = _interval_mean(reg)
@@ -309,7 +331,7 @@ def build_channels(signals, belief, axis_config, *, joints_dyn=None):
                                ["sin_amplitude", "cos_amplitude", "offset"],
                                X=(_interval_mean_rows(Xs) / scales[None, :, None]).reshape(-1, 3),
                                apply=_apply_static(j), describe=_describe_static))
-    heavier = belief.copy()
+    heavier = rigid.copy()
     tool = heavier.tool
     total = tool.mass + 1.0
     tool.com = list(np.asarray(tool.com) * tool.mass / total + np.asarray(tool.com) / total)
@@ -321,8 +343,15 @@ def build_channels(signals, belief, axis_config, *, joints_dyn=None):
     cands.append(Candidate("payload", None, "dynamics", ["mass_delta"],
                            X=(per_kg / scales).ravel()[:, None], apply=_apply_payload,
                            describe=_describe_named(["mass_delta"])))
-    out["dynamics"] = (chan, cands)
+    return chan, cands
 
+
+
+def build_camera_channel(signals, belief, axis_config):
+    """Camera minus the belief's forward kinematics, and the kinematic and transmission
+    candidates (None without camera data)."""
+    n = belief.num_joints
+    d = axis_config.computation_delay_samples
     # -- camera ------------------------------------------------------------------------
     cam_signals = [s for s in signals if s.camera_xyz is not None and len(s.camera_t)]
     if cam_signals:
@@ -367,7 +396,46 @@ def build_channels(signals, belief, axis_config, *, joints_dyn=None):
                  * J[:, :, j - 1:j], _apply_backlash(j))
             cand("joint_elasticity", j, ["compliance"], -tau_t[:, None, None] * J[:, :, j - 1:j],
                  _apply_elasticity(j), describe=_describe_compliance)
-        out["camera"] = (chan, cands)
+        return chan, cands
+    return None
+
+
+
+
+def _link_side_belief(belief):
+    """The belief's rigid plant behind its gears: no rotor inertia where a gear is."""
+    if not belief.effects.transmissions:
+        return belief
+    from cornerlab.systems.drivetrain import link_side_params
+
+    return link_side_params(belief, belief.effects.transmissions)
+
+
+def link_side_signals(sig, belief, computation_delay):
+    """The signals with q, qd, qdd of the links and tau of the gears, for joints the
+    belief gives a transmission; unchanged otherwise."""
+    if not belief.effects.transmissions:
+        return sig
+    import copy
+
+    from cornerlab.diagnosis.signals import smooth_derivatives
+    from cornerlab.systems.drivetrain import DEFAULT_STIFFNESS, preload_deflection
+
+    out = copy.copy(sig)
+    q, tau = sig.q.copy(), sig.tau.copy()
+    applied = applied_torque(sig, computation_delay)
+    for tr in belief.effects.transmissions:
+        j = tr.joint - 1
+        jm = belief.joints[j].gear_ratio ** 2 * belief.joints[j].rotor_inertia
+        tau_gear = applied[:, j] - jm * sig.qdd[:, j]
+        k = tr.stiffness if tr.stiffness > 0 else DEFAULT_STIFFNESS
+        q[:, j] = sig.q[:, j] - preload_deflection(tau_gear, k, tr.backlash)
+        # The dynamics residual shifts tau by the computation delay: undo it here.
+        tau[:, j] = np.r_[tau_gear[computation_delay:], np.repeat(tau_gear[-1:],
+                                                                    computation_delay)]
+    out.q = q
+    out.qd, out.qdd = smooth_derivatives(q, sig.period)
+    out.tau = tau
     return out
 
 

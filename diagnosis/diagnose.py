@@ -55,7 +55,11 @@ def _uncertainty(describe, p, se):
 def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=0.4, progress=True,
              selection: SelectionConfig | None = None, plots=True):
     """The whole diagnosis. Returns the report dict (and writes it when out_dir is given)."""
-    from cornerlab.diagnosis.channels import build_channels
+    from cornerlab.diagnosis.channels import (
+        build_camera_channel,
+        build_controller_channel,
+        build_dynamics_channel,
+    )
     from cornerlab.diagnosis.replay import channel_rms, combine_rms, gains, replay_run, residuals
     from cornerlab.diagnosis.selection import select_in_channel
     from cornerlab.diagnosis.signals import signals_from_run
@@ -81,13 +85,25 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=0.4, progre
         steps.update(1)
     nominal_rms = combine_rms([channel_rms(r) for r in nominal_res])
 
-    channels = build_channels(signals, belief, axis_config)
+    # Kinematics first (camera: offsets, lengths, registration, gears), then the drive
+    # law, then the dynamics around the kinematically corrected belief: a longer link
+    # also changes gravity, and an elastic gear moves the link the dynamics acts on.
     fitted, logs = [], {}
-    for name, (channel, candidates) in channels.items():
-        effects, _, log = select_in_channel(channel, candidates, selection)
-        fitted.extend(effects)
+
+    def select(name, built):
+        if built is None:
+            return []
+        effects, _, log = select_in_channel(built[0], built[1], selection)
         logs[name] = [{"candidate": c, "bic_drop": float(b), "holdout_gain": float(g)}
                       for c, b, g in log]
+        fitted.extend(effects)
+        return effects
+
+    kinematic = belief.copy()
+    for f in select("camera", build_camera_channel(signals, belief, axis_config)):
+        f.candidate.apply(kinematic, f.params)
+    select("controller", build_controller_channel(signals, belief, axis_config))
+    select("dynamics", build_dynamics_channel(signals, kinematic, axis_config))
     steps.update(1)
 
     extended = belief.copy()

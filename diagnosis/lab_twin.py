@@ -16,6 +16,7 @@ from cornerlab.models.effects import StaticTorqueParams, TransmissionParams
 EFFECTS = ("friction", "backlash", "joint_elasticity", "delay", "joint_offset", "link_length",
            "camera_registration", "payload", "hidden_integrator", "static_torque")
 SEALED_NAME = "truth.sealed.json"
+BACKLASH_GEAR_STIFFNESS = 5e5  # N m/rad
 
 
 @dc.dataclass
@@ -48,7 +49,9 @@ def draw_effect(effect, rng, joint=None, magnitude=None) -> HiddenEffect:
     if effect == "friction":  # relative change of the joint's friction levels
         return HiddenEffect(effect, pick([1, 2, 3]), mag(0.4, 1.0))
     if effect == "backlash":  # rad, total dead-zone width
-        return HiddenEffect(effect, pick([1, 2, 3]), mag(4e-4, 1.2e-3, signed=False))
+        # Axis 1 only: on gravity-loaded axes the gear stays on one flank and the gap never
+        # shows; it shows where the torque reverses (thesis 4.1.2: backlash at reversals).
+        return HiddenEffect(effect, pick([1]), mag(4e-4, 1.2e-3, signed=False))
     if effect == "joint_elasticity":  # N m/rad
         return HiddenEffect(effect, pick([2, 3]), mag(1.5e4, 4e4, signed=False))
     if effect == "delay":  # whole samples
@@ -84,7 +87,10 @@ def apply_hidden_effect(robot, hidden: HiddenEffect, axis_config):
                      "viscous_neg"):
             setattr(f, name, getattr(f, name) * (1.0 + m))
     elif e == "backlash":
-        robot.effects.transmissions.append(TransmissionParams(joint=j, backlash=m))
+        # A stiff gear with a gap: 5e5 N m/rad leaves ~0.04 mrad of elastic deflection
+        # at axis 1's torques, a tenth of the smallest gap drawn.
+        robot.effects.transmissions.append(TransmissionParams(joint=j, backlash=m,
+                                                              stiffness=BACKLASH_GEAR_STIFFNESS))
     elif e == "joint_elasticity":
         robot.effects.transmissions.append(TransmissionParams(joint=j, stiffness=m))
     elif e == "delay":

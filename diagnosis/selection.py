@@ -27,6 +27,9 @@ class SelectionConfig:
     # causes, while a real effect explains almost all of its own footprint.
     min_holdout_gain: float = 0.4
     max_effects_per_channel: int = 3
+    # A further effect must explain at least this fraction of what the first explained
+    # (BIC drops scale with the squared size of an effect).
+    min_relative_bic: float = 0.01
 
 
 @dc.dataclass
@@ -86,6 +89,7 @@ def select_in_channel(channel, candidates, config: SelectionConfig):
     _, _, rss0, k0, res0 = evaluate([], None)
     current_bic = _bic(rss0, n_fit, k0)
     current_res = res0
+    first_drop = None
     log = []
     while len([c for c in accepted]) + (delay_choice is not None) < config.max_effects_per_channel:
         best = None
@@ -112,7 +116,10 @@ def select_in_channel(channel, candidates, config: SelectionConfig):
         after = float(res_new[support] @ res_new[support])
         gain = 1.0 - after / before if before > 0 else 0.0
         log.append((cand.key, drop, gain))
-        if drop < config.min_bic_drop or gain < config.min_holdout_gain:
+        if first_drop is None:
+            first_drop = drop
+        if (drop < config.min_bic_drop or gain < config.min_holdout_gain
+                or drop < config.min_relative_bic * first_drop):
             break
         if cand.effect == "delay":
             delay_choice = cand

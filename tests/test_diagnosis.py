@@ -1,0 +1,171 @@
+"""Tests that hide an effect in lab-twin data and require the diagnosis to find it.
+
+Each case draws the joint and magnitude from the effect's realistic range (seeded),
+synthesizes a run with the lab twin (nominal robot + hidden effect + sensor noise) and
+hands only the run folder to the diagnosis. It must name the hidden effect and joint and
+nothing else, estimate the magnitude within 30 %, and the extended model must gain at
+least 50 % on held-out data in the channel the effect shows in. Short experiments (4 s)
+keep the suite fast; `pytest -m slow tests/test_diagnosis.py` sweeps many seeds.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from cornerlab.diagnosis.diagnose import AFFECTED_CHANNEL, diagnose
+from cornerlab.diagnosis.experiments import ExperimentConfig
+from cornerlab.diagnosis.lab_twin import EFFECTS, SEALED_NAME, draw_effect, make_lab_data
+
+SHORT = ExperimentConfig(duration=4.0)
+
+# The experiment a lab would run to expose each effect.
+EXPERIMENT = {
+    "friction": "constant-velocity", "backlash": "sine", "joint_elasticity": "sine",
+    "delay": "sine", "joint_offset": "sine", "link_length": "sine",
+    "camera_registration": "sine", "payload": "sine", "hidden_integrator": "sine",
+    "static_torque": "sine",
+}
+
+
+def estimated_magnitude(cause, hidden):
+    p = cause["parameters"]
+    e = hidden.effect
+    if e == "friction":
+        return p["relative_level_change"]
+    if e == "backlash":
+        return p["backlash"]
+    if e == "joint_elasticity":
+        return p["stiffness"]
+    if e == "delay":
+        return p["extra_delay_samples"]
+    if e == "joint_offset":
+        return p["zero_offset"]
+    if e == "link_length":
+        return p[f"{hidden.field}_delta"]
+    if e == "payload":
+        return p["mass_delta"]
+    if e == "hidden_integrator":
+        return p["hidden_ki"]
+    if e == "static_torque":
+        return p["sin_amplitude"]
+    raise AssertionError(e)
+
+
+def named(report):
+    return {(c["effect"], c["joint"]) for c in report["causes"]}
+
+
+def lab_case(tmp_path, experiment, hidden, seed):
+    run = make_lab_data(experiment, hidden, tmp_path / "lab", seed=seed,
+                        experiment_config=SHORT)
+    return run, diagnose([run], tmp_path / "diagnosis", progress=False, plots=False)
+
+
+@pytest.mark.parametrize("effect", EFFECTS)
+def test_hidden_effect_is_found(effect, tmp_path):
+    seed = 100 + EFFECTS.index(effect)
+    hidden = draw_effect(effect, np.random.default_rng(seed))
+    run, report = lab_case(tmp_path, EXPERIMENT[effect], [hidden], seed)
+    assert named(report) == {(hidden.effect, hidden.joint)}, (hidden, report["causes"])
+    cause = report["causes"][0]
+    if effect == "camera_registration":
+        got = np.array([cause["parameters"][k] for k in ("tx", "ty", "tz", "roll", "pitch",
+                                                          "yaw")])
+        truth = np.asarray(hidden.magnitude)
+        # Translation and rotation each within 30 % (vector norm of the error).
+        for part in (slice(0, 3), slice(3, 6)):
+            assert np.linalg.norm(got[part] - truth[part]) <= 0.3 * np.linalg.norm(truth[part])
+    elif effect == "delay":
+        assert estimated_magnitude(cause, hidden) == hidden.magnitude
+    else:
+        est = estimated_magnitude(cause, hidden)
+        assert est == pytest.approx(hidden.magnitude, rel=0.3), (est, hidden)
+    channel = AFFECTED_CHANNEL[effect]
+    assert report["gain"][channel] >= 0.5, report["gain"]
+    # The extended model is a parameter file every diagram accepts.
+    from cornerlab.models.robot_params import load_robot
+
+    load_robot(report["extended_model"])
+    # The diagnosis never read the sealed truth (it is beside, not inside, the run).
+    assert not (run / SEALED_NAME).exists() and (run.parent / SEALED_NAME).exists()
+
+
+def test_null_case_claims_nothing(tmp_path):
+    run, report = lab_case(tmp_path, "sine", [], seed=7)
+    assert report["causes"] == []
+    # The camera residual is the camera's noise: 37 um RMS in 3-D (within 15 %).
+    assert report["nominal_rms"]["camera"] == pytest.approx(37e-6, rel=0.15)
+
+
+def test_two_hidden_effects_are_both_named(tmp_path):
+    rng = np.random.default_rng(11)
+    hidden = [draw_effect("joint_offset", rng, joint=3), draw_effect("payload", rng)]
+    run, report = lab_case(tmp_path, "sine", hidden, seed=11)
+    assert named(report) == {("joint_offset", 3), ("payload", None)}, report["causes"]
+    assert report["gain"]["camera"] >= 0.5 and report["gain"]["torque"] >= 0.5
+
+
+def test_replay_reproduces_a_nominal_run(tmp_path):
+    """The replay diagram produces the same signals as the run (same robot: exact)."""
+    from cornerlab.diagnosis.replay import replay_run
+    from cornerlab.models.robot_params import default_robot
+    from cornerlab.runs.run_format import read_run
+
+    run_dir = make_lab_data("sine", [], tmp_path, seed=3, experiment_config=SHORT)
+    run = read_run(run_dir)
+    replay = replay_run(run, default_robot())
+    k = len(replay.t)
+    np.testing.assert_allclose(replay.q, run.matrix("q")[:k], atol=1e-12)
+    np.testing.assert_allclose(replay.tau, run.matrix("tau")[:k], atol=1e-9)
+
+
+def test_camera_clock_offset_is_estimated_and_reported(tmp_path):
+    from cornerlab.runs.run_format import read_run, write_run
+
+    rng = np.random.default_rng(5)
+    hidden = [draw_effect("joint_offset", rng, joint=2)]
+    run_dir = make_lab_data("sine", hidden, tmp_path / "lab", seed=5, experiment_config=SHORT)
+    run = read_run(run_dir)
+    run.camera["t"] = run.camera["t"] + 0.0213  # the camera's own clock runs ahead
+    write_run(run, tmp_path / "shifted")
+    report = diagnose([tmp_path / "shifted"], None, progress=False, plots=False)
+    offset = report["camera_clock_offset_s"][str(tmp_path / "shifted")]
+    assert offset == pytest.approx(0.0213, abs=1e-3)
+    assert named(report) == {("joint_offset", 2)}
+
+
+def test_diagnose_writes_reports_and_never_touches_input(tmp_path):
+    import hashlib
+
+    run_dir = make_lab_data("sine", [draw_effect("payload", np.random.default_rng(2))],
+                            tmp_path / "lab", seed=2, experiment_config=SHORT)
+    before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in run_dir.iterdir()}
+    report = diagnose([run_dir], tmp_path / "out", progress=False)
+    after = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in run_dir.iterdir()}
+    assert before == after
+    on_disk = json.loads((tmp_path / "out" / "report.json").read_text())
+    for key in ("nominal_rms", "causes", "extended_model", "wall_seconds"):
+        assert key in on_disk
+    assert on_disk["causes"][0]["effect"] == "payload"
+    assert {"parameters", "uncertainty", "gain"} <= set(on_disk["causes"][0])
+    assert "payload" in (tmp_path / "out" / "report.md").read_text()
+    assert report["plots"] and all((tmp_path / "out" / p).exists() for p in report["plots"])
+
+
+@pytest.mark.slow
+def test_detection_rate_over_many_seeds(tmp_path):
+    """On demand: random effects (effect, joint, magnitude drawn) over many seeds."""
+    hits, total, failures = 0, 0, []
+    for seed in range(1000, 1030):
+        rng = np.random.default_rng(seed)
+        hidden = draw_effect(str(rng.choice(EFFECTS)), rng)
+        _, report = lab_case(tmp_path / str(seed), EXPERIMENT[hidden.effect], [hidden], seed)
+        total += 1
+        if named(report) == {(hidden.effect, hidden.joint)}:
+            hits += 1
+        else:
+            failures.append((hidden.to_json(), sorted(named(report), key=str)))
+    rate = hits / total
+    print(f"detection rate {rate:.0%} over {total} seeds; misses: {failures}")
+    assert rate >= 0.8
