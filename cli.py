@@ -96,6 +96,37 @@ def cmd_square(args):
     _print_json({k: v for k, v in outcome.report.items() if k != "per_side"})
 
 
+def cmd_lab_data(args):
+    import numpy as np
+
+    from cornerlab.diagnosis.lab_twin import make_lab_data, random_effects
+
+    rng = np.random.default_rng(args.seed)
+    effects = random_effects(args.effect, rng, args.joint, args.magnitude)
+    run_dir = make_lab_data(args.experiment, effects, args.out, seed=args.seed,
+                            belief_model=args.model or "irb1600", progress=not args.no_progress,
+                            overwrite=args.overwrite)
+    hidden = "sealed" if args.effect == "random" else [e.to_json() for e in effects]
+    _print_json({"run": str(run_dir), "hidden": hidden})
+
+
+def cmd_diagnose(args):
+    from cornerlab.diagnosis.diagnose import diagnose
+
+    report = diagnose(args.runs, args.out, model=args.model, progress=not args.no_progress,
+                      holdout_fraction=args.holdout)
+    _print_json({k: report[k] for k in ("nominal_rms", "gain", "causes", "extended_model",
+                                        "wall_seconds")})
+
+
+def cmd_score(args):
+    from cornerlab.diagnosis.score import score
+
+    report = score(args.runs, args.model, args.out, nominal_model=args.nominal,
+                   progress=not args.no_progress)
+    _print_json(report)
+
+
 def cmd_study(args):
     from cornerlab.studies import run_main_study
 
@@ -141,6 +172,41 @@ def build_parser() -> argparse.ArgumentParser:
     square.add_argument("--out", type=Path, required=True)
     _add_config_args(square)
     square.set_defaults(func=cmd_square)
+
+    lab = sub.add_parser("lab-data", help="a measured run from the lab twin, with a hidden "
+                                          "effect")
+    lab.add_argument("--experiment", required=True,
+                     choices=["square", "circle", "sine", "constant-velocity"])
+    lab.add_argument("--effect", required=True,
+                     help="an effect of the catalog (friction, backlash, joint_elasticity, "
+                          "delay, joint_offset, link_length, camera_registration, payload, "
+                          "hidden_integrator, static_torque), random or none")
+    lab.add_argument("--joint", type=int, help="joint of the effect (default: drawn)")
+    lab.add_argument("--magnitude", type=float, help="its size (default: drawn, see README)")
+    lab.add_argument("--seed", type=int, required=True)
+    lab.add_argument("--out", type=Path, required=True)
+    lab.add_argument("--model", help="the nominal robot (default irb1600)")
+    lab.add_argument("--no-progress", action="store_true")
+    lab.add_argument("--overwrite", action="store_true")
+    lab.set_defaults(func=cmd_lab_data)
+
+    diag = sub.add_parser("diagnose", help="what the simulation gets wrong, the cause, the "
+                                           "extended model, the gain")
+    diag.add_argument("runs", nargs="+", type=Path, help="run folders")
+    diag.add_argument("--out", type=Path, required=True)
+    diag.add_argument("--model", help="the belief (default: the runs' robot_model)")
+    diag.add_argument("--holdout", type=float, default=0.4,
+                      help="fraction of each run held out for scoring (default 0.4)")
+    diag.add_argument("--no-progress", action="store_true")
+    diag.set_defaults(func=cmd_diagnose)
+
+    sc = sub.add_parser("score", help="the gain of a model on runs it was not fitted on")
+    sc.add_argument("runs", nargs="+", type=Path)
+    sc.add_argument("--model", required=True, help="the model file to score")
+    sc.add_argument("--nominal", help="the nominal model (default: the runs' robot_model)")
+    sc.add_argument("--out", type=Path, required=True)
+    sc.add_argument("--no-progress", action="store_true")
+    sc.set_defaults(func=cmd_score)
 
     study = sub.add_parser("study", help="the main study: every experiment, one report")
     study.add_argument("--out", type=Path, default=Path("out/study"))

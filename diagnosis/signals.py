@@ -95,7 +95,7 @@ def signals_from_run(run, belief, *, holdout_fraction=0.4, estimate_clock=True, 
         signals.camera_q = _interp_columns(t, q, cam_t)
         signals.camera_tau = _interp_columns(t, signals.tau, cam_t)
         signals.camera_qdd = _interp_columns(t, qdd, cam_t)
-        signals.camera_fit = cam_t < t[fit][-1]
+        signals.camera_fit = cam_t < t[fit][-1] if fit.any() else np.zeros(len(cam_t), bool)
     return signals
 
 
