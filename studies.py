@@ -19,9 +19,37 @@ def _square_abb(out: Path, progress: bool) -> dict:
                                    "camera_max_path_error_m", "camera_rms_path_error_m")}
 
 
+SHIPPED_LAB_RUN = Path(__file__).resolve().parent / "data" / "lab_twin_sine"
+
+
+def _diagnose_lab_twin(out: Path, progress: bool) -> dict:
+    """The diagnosis on the shipped lab-twin run; the sealed truth is read only here,
+    after the diagnosis, to say whether it was right."""
+    from cornerlab.diagnosis.diagnose import diagnose
+    from cornerlab.diagnosis.lab_twin import SEALED_NAME
+
+    report = diagnose([SHIPPED_LAB_RUN / "run"], out, progress=progress)
+    truth = json.loads((SHIPPED_LAB_RUN / SEALED_NAME).read_text())["effects"]
+    named = [{"effect": c["effect"], "joint": c["joint"], "parameters": c["parameters"]}
+             for c in report["causes"]]
+    return {"named": named, "hidden": truth, "gain": report["gain"],
+            "right": sorted((c["effect"], c["joint"] or 0) for c in named)
+            == sorted((h["effect"], h["joint"] or 0) for h in truth)}
+
+
+def _thesis_puzzle(out: Path, progress: bool) -> dict:
+    from cornerlab.diagnosis.thesis_puzzle import run_thesis_puzzle
+
+    result = run_thesis_puzzle(out, progress=progress)
+    return {k: result[k] for k in ("twin_measured_like_the_thesis", "thesis", "named_causes",
+                                   "gain_on_unseen_circle")}
+
+
 # (part name, function(out_dir, progress) -> headline dict); run in this order.
 PARTS = [
     ("square_abb", _square_abb),
+    ("diagnosis_lab_twin", _diagnose_lab_twin),
+    ("thesis_puzzle", _thesis_puzzle),
 ]
 
 
