@@ -3,7 +3,8 @@
 * square real-time factor: simulated seconds per wall second of the full ABB square
   diagram (plant, axis computer, reference, camera, loggers);
 * overhead ratio: the full diagram's wall time over stepping the bare plant (same
-  discrete time step, same simulated time, constant actuation).
+  discrete time step, same simulated time, constant actuation);
+* diagnosis: wall time of a full-catalog diagnosis of one lab-twin run of 5, 10 and 20 s.
 
 Usage: python benchmarks/run_benchmarks.py [--repeat 3] [--out benchmarks/results.json]
 """
@@ -74,12 +75,40 @@ def benchmark_square(repeat):
     }
 
 
+def benchmark_diagnosis(durations=(5.0, 10.0, 20.0)):
+    """Wall time of a full-catalog diagnosis of one lab-twin run against its length."""
+    import tempfile
+
+    import numpy as np
+
+    from cornerlab.diagnosis.diagnose import diagnose
+    from cornerlab.diagnosis.experiments import ExperimentConfig
+    from cornerlab.diagnosis.lab_twin import draw_effect, make_lab_data
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for duration in durations:
+            hidden = [draw_effect("friction", np.random.default_rng(1), joint=2)]
+            run = make_lab_data("sine", hidden, Path(tmp) / f"d{duration}", seed=1,
+                                experiment_config=ExperimentConfig(duration=duration))
+            t0 = time.perf_counter()
+            diagnose([run], Path(tmp) / f"diag{duration}", progress=False, plots=False)
+            rows.append({"run_seconds": duration + 0.6,
+                         "diagnosis_wall_seconds": time.perf_counter() - t0})
+    return rows
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
+    parser.add_argument("--only", choices=["square", "diagnosis"], help="one benchmark")
     args = parser.parse_args()
-    results = {"square": benchmark_square(args.repeat)}
+    results = {}
+    if args.only in (None, "square"):
+        results["square"] = benchmark_square(args.repeat)
+    if args.only in (None, "diagnosis"):
+        results["diagnosis"] = benchmark_diagnosis()
     from cornerlab.runs.atomic import write_text_atomic
 
     write_text_atomic(args.out, json.dumps(results, indent=2) + "\n")
