@@ -96,6 +96,22 @@ def cmd_square(args):
     _print_json({k: v for k, v in outcome.report.items() if k != "per_side"})
 
 
+def cmd_friction_identify(args):
+    from cornerlab.identification.friction_identification import run_friction_identification
+
+    report = run_friction_identification(args.out, progress=not args.no_progress,
+                                         overwrite=args.overwrite)
+    _print_json({k: report[k] for k in report if k in ("fit_error", "wall_seconds", "maps")})
+
+
+def cmd_friction_validate(args):
+    from cornerlab.diagrams.friction_experiments import run_friction_validation
+
+    report = run_friction_validation(args.out, map_dir=args.maps, quick=args.quick,
+                                     progress=not args.no_progress, overwrite=args.overwrite)
+    _print_json(report.get("improvement_pct", report))
+
+
 def cmd_lab_data(args):
     import numpy as np
 
@@ -172,6 +188,22 @@ def build_parser() -> argparse.ArgumentParser:
     square.add_argument("--out", type=Path, required=True)
     _add_config_args(square)
     square.set_defaults(func=cmd_square)
+
+    fr = sub.add_parser("friction", help="friction identification and validation (thesis 4.1)")
+    fr_sub = fr.add_subparsers(dest="friction_command", required=True)
+    fi = fr_sub.add_parser("identify", help="the constant-speed experiments -> friction maps")
+    fi.add_argument("--out", type=Path, required=True)
+    fi.add_argument("--no-progress", action="store_true")
+    fi.add_argument("--overwrite", action="store_true")
+    fi.set_defaults(func=cmd_friction_identify)
+    fv = fr_sub.add_parser("validate", help="sinusoids and circles with and without the maps")
+    fv.add_argument("--out", type=Path, required=True)
+    fv.add_argument("--maps", type=Path, help="folder with the identified maps "
+                                                "(default: the ones shipped in models/)")
+    fv.add_argument("--quick", action="store_true", help="0.5 rad/s and one circle only")
+    fv.add_argument("--no-progress", action="store_true")
+    fv.add_argument("--overwrite", action="store_true")
+    fv.set_defaults(func=cmd_friction_validate)
 
     lab = sub.add_parser("lab-data", help="a measured run from the lab twin, with a hidden "
                                           "effect")

@@ -27,9 +27,45 @@ def _robot_view():
     return build_view_diagram(default_robot()).diagram
 
 
+def _square_friction_compensated():
+    from cornerlab.diagrams.square import SquareStudyConfig, load_models, plan_abb_reference
+    from cornerlab.diagrams.station import build_station, player_factory
+    from cornerlab.identification.friction_map import load_friction_map
+    from cornerlab.systems.friction_compensator import friction_feedforward_term
+
+    config = SquareStudyConfig()
+    config.friction_feedforward = ""  # the compensator adds it instead
+    robot, belief = load_models(config)
+    ref = plan_abb_reference(belief, config)
+    return build_station(robot, player_factory(ref.period, ref.q, ref.qd, ref.tau_ff),
+                         config.station,
+                         feedforward_terms=[friction_feedforward_term(
+                             load_friction_map("encoder"))],
+                         name="square_friction_compensated").diagram
+
+
+def _lab_twin_elastic():
+    """A robot with an elastic axis-2 gear: the drivetrain between drive and plant."""
+    from cornerlab.diagnosis.experiments import experiment_reference
+    from cornerlab.diagrams.station import StationConfig, build_station, player_factory
+    from cornerlab.models.effects import StaticTorqueParams, TransmissionParams
+    from cornerlab.models.robot_params import default_robot
+
+    robot = default_robot()
+    robot.effects.transmissions.append(TransmissionParams(joint=2, stiffness=5e4))
+    robot.effects.static_torques.append(StaticTorqueParams(joint=2, sin_amplitude=10.0))
+    ref, _ = experiment_reference("sine", default_robot())
+    return build_station(robot, player_factory(ref.period, ref.q, ref.qd, ref.tau_ff),
+                         StationConfig(), name="lab_twin_elastic_balancer").diagram
+
+
 # name -> (builder returning a Diagram, description)
 DIAGRAMS = {
     "square_abb": (_square_abb, "10 cm square, RAPID MoveL references + ABB axis computer"),
+    "square_friction_compensated": (_square_friction_compensated,
+                                    "the square with the friction compensator (eqs 4.15-4.16)"),
+    "lab_twin_elastic": (_lab_twin_elastic,
+                         "a lab-twin robot: elastic axis-2 gear (drivetrain) and a balancer"),
     "robot_view": (_robot_view, "the robot's visual geometry drawn in Meshcat (cornerlab show)"),
 }
 

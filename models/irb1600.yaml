@@ -112,19 +112,23 @@ tool:
 #    doubles between 0.3 and 0.9 rad/s, as gear oil does; + about 15 % above -.
 #  * Wrist joints 4-6: a fifth to a tenth of axes 1-2 (smaller motors and gears), not
 #    identified (thesis sec 4.1: coupled wrist gearing).
-#  * smoothing_velocity 5 mrad/s: smooth through zero, 10x below Table 4.1's lowest speed,
-#    and slope Fs / v_eps small enough for the 1 ms plant step (h * slope / M < 1 on every
-#    joint; the friction force is applied explicitly, at the start of each step).
+#  * smoothing_velocity: the width of the smooth zero crossing, standing in for stiction
+#    (real joints reverse within microradians). 1 mrad/s on axes 1-3, 50x below Table
+#    4.1's lowest speed; 5 mrad/s on the light wrist axes. Bounded below by the 1 ms plant
+#    step: the friction force is applied explicitly, so h * (Fs / v_eps) / M < 1 is kept
+#    on every joint (<= 0.35 on axes 1-3 even with only the reflected rotor inertia).
+#    A wider crossing makes slow reversals (0.1 rad/s sines) take 0.5 s, which the
+#    thesis' step-switching compensator cannot follow.
 friction:
   - {coulomb_pos: 0.75, coulomb_neg: 0.64, static_pos: 0.98, static_neg: 0.84,
      stribeck_velocity_pos: 0.15, stribeck_velocity_neg: 0.12,
-     viscous_pos: 0.92, viscous_neg: 0.81, smoothing_velocity: 0.005}
+     viscous_pos: 0.92, viscous_neg: 0.81, smoothing_velocity: 0.001}
   - {coulomb_pos: 0.57, coulomb_neg: 0.47, static_pos: 0.75, static_neg: 0.62,
      stribeck_velocity_pos: 0.10, stribeck_velocity_neg: 0.12,
-     viscous_pos: 1.04, viscous_neg: 0.88, smoothing_velocity: 0.005}
+     viscous_pos: 1.04, viscous_neg: 0.88, smoothing_velocity: 0.001}
   - {coulomb_pos: 0.25, coulomb_neg: 0.21, static_pos: 0.33, static_neg: 0.275,
      stribeck_velocity_pos: 0.08, stribeck_velocity_neg: 0.10,
-     viscous_pos: 0.44, viscous_neg: 0.385, smoothing_velocity: 0.005}
+     viscous_pos: 0.44, viscous_neg: 0.385, smoothing_velocity: 0.001}
   - {coulomb_pos: 0.17, coulomb_neg: 0.14, static_pos: 0.22, static_neg: 0.19,
      stribeck_velocity_pos: 0.10, stribeck_velocity_neg: 0.10,
      viscous_pos: 0.11, viscous_neg: 0.10, smoothing_velocity: 0.005}

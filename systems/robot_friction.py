@@ -109,6 +109,7 @@ def make_robot_friction(params_friction, velocity_indices, num_states):
             force[index] = -arrays.torque(v[index])
             output.SetFromVector(force)
 
+    RobotFriction.__qualname__ = "RobotFriction"  # reads well in rendered diagrams
     return RobotFriction()
 
 

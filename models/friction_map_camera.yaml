@@ -1,0 +1,48 @@
+# Static friction map (thesis sec 4.1.1), written by cornerlab friction identify.
+# Schema: cornerlab/identification/friction_map.py. Each branch is numpy
+# Polynomial(coefficients, domain, window); torque in N m to add to the
+# feedforward, velocity in rad/s (joint side).
+name: camera
+velocity_source: camera
+robot: ABB IRB 1600-6/1.2
+joints:
+- joint: 1
+  order: 4
+  positive:
+    coefficients: [1.1916449000402853, 0.4034427991694122, -0.016015737862914034,
+      -0.1159985325808018, 0.13473177809139994]
+    domain: [0.05001007992345279, 0.9002274360863609]
+    window: [-1.0, 1.0]
+  negative:
+    coefficients: [-1.0390372063759612, 0.39208630227733104, 0.047497466318568604,
+      -0.13980866444655432, -0.12112182662569512]
+    domain: [-0.8999550556357752, -0.05004532987077925]
+    window: [-1.0, 1.0]
+- joint: 2
+  order: 6
+  positive:
+    coefficients: [1.0657281409890353, 0.4855250926784583, 0.01203256813722169, -0.1252399160417106,
+      -0.10488377452705329, 0.023458350493776692, 0.17196739607693973]
+    domain: [0.050023052771755915, 0.8996059633482238]
+    window: [-1.0, 1.0]
+  negative:
+    coefficients: [-0.8881081490574495, 0.41049729963451687, 0.06410238385165389,
+      -0.0880737011751079, -0.2065462003227222, -0.010590548069563855, 0.07454198240610448]
+    domain: [-0.8999878238728029, -0.05001590738724328]
+    window: [-1.0, 1.0]
+- joint: 3
+  order: 7
+  positive:
+    coefficients: [0.45787161956352856, 0.18045401832413463, -0.0071272203286992025,
+      0.043151349309289, 0.024250771591190788, -0.022781951663252937, 0.011399148323738029,
+      -0.037466912728865646]
+    domain: [0.0499822118418874, 0.9004527190184811]
+    window: [-1.0, 1.0]
+  negative:
+    coefficients: [-0.39291634824652766, 0.16160627190363974, 0.01911282525230192,
+      0.0264976159886128, -0.04095491215672852, -0.06483484822235847, -0.004980307933633323,
+      0.013705764914713708]
+    domain: [-0.8999132657307165, -0.0500427122259517]
+    window: [-1.0, 1.0]
+notes: Constant-speed identification (thesis sec 4.1, Table 4.1), eq 4.14 plus the
+  direction asymmetry from the belief's rigid-body model; velocities from the camera.

@@ -1,0 +1,48 @@
+# Static friction map (thesis sec 4.1.1), written by cornerlab friction identify.
+# Schema: cornerlab/identification/friction_map.py. Each branch is numpy
+# Polynomial(coefficients, domain, window); torque in N m to add to the
+# feedforward, velocity in rad/s (joint side).
+name: encoder
+velocity_source: encoder
+robot: ABB IRB 1600-6/1.2
+joints:
+- joint: 1
+  order: 4
+  positive:
+    coefficients: [1.1916144768133492, 0.4034042356603908, -0.01598948428298538, -0.11596028022834419,
+      0.13473703461504324]
+    domain: [0.050006820018069574, 0.900190661871268]
+    window: [-1.0, 1.0]
+  negative:
+    coefficients: [-1.0390673524507585, 0.39212303561173517, 0.04749749799510925,
+      -0.139844902237981, -0.12108703476140936]
+    domain: [-0.9000278942663787, -0.050044885336528566]
+    window: [-1.0, 1.0]
+- joint: 2
+  order: 6
+  positive:
+    coefficients: [1.065736957819422, 0.48554443586848667, 0.012084358197298533, -0.12527200456093338,
+      -0.10504268493120573, 0.02347067061930872, 0.17206595075399558]
+    domain: [0.050026688257460365, 0.8996242052423141]
+    window: [-1.0, 1.0]
+  negative:
+    coefficients: [-0.8881390329651712, 0.4104808061289424, 0.06427347918255788, -0.08789566941372023,
+      -0.20702724967944797, -0.010750541822992012, 0.07488359235620465]
+    domain: [-0.9000517786431832, -0.05000461833066045]
+    window: [-1.0, 1.0]
+- joint: 3
+  order: 7
+  positive:
+    coefficients: [0.4578682904812858, 0.18044984320360297, -0.007097105532947226,
+      0.04319419527237301, 0.024148006795282093, -0.022931712963704085, 0.011474768732198918,
+      -0.037355617274314766]
+    domain: [0.04998917999244224, 0.9004454285571811]
+    window: [-1.0, 1.0]
+  negative:
+    coefficients: [-0.39293262233556525, 0.16159020385551076, 0.019175806086441646,
+      0.026555611455730023, -0.04114632365474442, -0.0647811413146017, -0.004835476638352435,
+      0.013610239524003883]
+    domain: [-0.899990873873751, -0.050045033613871116]
+    window: [-1.0, 1.0]
+notes: Constant-speed identification (thesis sec 4.1, Table 4.1), eq 4.14 plus the
+  direction asymmetry from the belief's rigid-body model; velocities from the encoder.
