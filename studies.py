@@ -19,6 +19,22 @@ def _square_abb(out: Path, progress: bool) -> dict:
                                    "camera_max_path_error_m", "camera_rms_path_error_m")}
 
 
+def _friction_identification(out: Path, progress: bool) -> dict:
+    from cornerlab.identification.friction_identification import run_friction_identification
+
+    report = run_friction_identification(out, progress=progress, overwrite=True)
+    return {"fit_error": report["fit_error"]}
+
+
+def _friction_validation(out: Path, progress: bool) -> dict:
+    from cornerlab.diagrams.friction_experiments import run_friction_validation
+
+    # With the maps this study just identified (a sibling part's folder).
+    report = run_friction_validation(out, map_dir=out.parent / "friction_identification",
+                                     progress=progress, overwrite=True)
+    return {"improvement_pct": report["improvement_pct"], "circle": report["circle"]}
+
+
 SHIPPED_LAB_RUN = Path(__file__).resolve().parent / "data" / "lab_twin_sine"
 
 
@@ -48,6 +64,8 @@ def _thesis_puzzle(out: Path, progress: bool) -> dict:
 # (part name, function(out_dir, progress) -> headline dict); run in this order.
 PARTS = [
     ("square_abb", _square_abb),
+    ("friction_identification", _friction_identification),
+    ("friction_validation", _friction_validation),
     ("diagnosis_lab_twin", _diagnose_lab_twin),
     ("thesis_puzzle", _thesis_puzzle),
 ]
