@@ -59,11 +59,31 @@ def _lab_twin_elastic():
                          StationConfig(), name="lab_twin_elastic_balancer").diagram
 
 
+def _replay():
+    """The diagnosis' replay of the shipped lab-twin run through the nominal belief."""
+    from pathlib import Path
+
+    from cornerlab.diagrams.station import StationConfig, build_station
+    from cornerlab.models.robot_params import default_robot
+    from cornerlab.runs.run_format import read_run
+    from cornerlab.systems.reference_player import make_reference_player
+
+    run = read_run(Path(__file__).resolve().parents[1] / "data" / "lab_twin_sine" / "run")
+
+    def factory(builder):
+        return builder.AddNamedSystem("replay", make_reference_player(
+            run.meta.period, run.matrix("q_ref"), run.matrix("qd_ref"), run.matrix("tau_ff"),
+            name="replay"))
+
+    return build_station(default_robot(), factory, StationConfig(), name="replay").diagram
+
+
 # name -> (builder returning a Diagram, description)
 DIAGRAMS = {
     "square_abb": (_square_abb, "10 cm square, RAPID MoveL references + ABB axis computer"),
     "square_friction_compensated": (_square_friction_compensated,
                                     "the square with the friction compensator (eqs 4.15-4.16)"),
+    "replay": (_replay, "the diagnosis' replay: a measured run's logs drive the belief"),
     "lab_twin_elastic": (_lab_twin_elastic,
                          "a lab-twin robot: elastic axis-2 gear (drivetrain) and a balancer"),
     "robot_view": (_robot_view, "the robot's visual geometry drawn in Meshcat (cornerlab show)"),
