@@ -15,17 +15,23 @@ from cornerlab.diagrams.simulate import SafetyLimits
 from cornerlab.diagrams.station import StationConfig
 from cornerlab.planning.abb_movel import MoveLConfig
 from cornerlab.planning.square import SquareConfig
+from cornerlab.systems.orbital_controller import OrbitalControllerConfig
 
 
 @dc.dataclass
 class SquareStudyConfig:
     robot_model: str = "irb1600"  # the robot: a file in models/ or a path
     belief_model: str = ""  # the controllers' model; "" = the robot's nominal file
-    controller: str = "abb"
+    controller: str = "abb"  # or "orbital" (diagrams/square_orbital.py)
     square: SquareConfig = dc.field(default_factory=SquareConfig)
     movel: MoveLConfig = dc.field(default_factory=MoveLConfig)
     station: StationConfig = dc.field(default_factory=StationConfig)
     safety: SafetyLimits = dc.field(default_factory=SafetyLimits)
+    # The friction map in ABB's feedforward: "encoder", "camera", a map file, or "" (none).
+    friction_feedforward: str = "encoder"
+    orbital: OrbitalControllerConfig = dc.field(default_factory=OrbitalControllerConfig)
+    # The orbital controller's generator YAML; "" = models/orbital_generator.yaml.
+    generator_file: str = ""
 
 
 @dc.dataclass
@@ -50,7 +56,15 @@ def plan_abb_reference(belief, config: SquareStudyConfig):
     from cornerlab.planning.abb_movel import model_feedforward, plan_square_movel
 
     reference = plan_square_movel(belief, config.square, config.movel, config.station.axis.period)
-    reference.tau_ff = model_feedforward(RobotDynamics(make_robot_plant(belief)), reference)
+    friction = None
+    if config.friction_feedforward:
+        from cornerlab.identification.friction_map import load_friction_map, map_friction_model
+
+        # ABB's main computer models friction too: the identified map, on planned speeds.
+        friction = map_friction_model(load_friction_map(config.friction_feedforward),
+                                      belief.num_joints)
+    reference.tau_ff = model_feedforward(RobotDynamics(make_robot_plant(belief)), reference,
+                                         friction)
     return reference
 
 
@@ -85,8 +99,13 @@ def tool_orbit(belief, reference) -> np.ndarray:
     return np.array([forward_points(belief, q)["tool"] for q in reference.q[moving]])
 
 
-def square_metrics(belief, square: SquareConfig, reference, axis: dict, camera: dict) -> dict:
-    """Encoder (wrist centre via belief FK) and camera (tool point) path errors."""
+def square_metrics(belief, square: SquareConfig, reference, axis: dict, camera: dict,
+                   orbit=None) -> dict:
+    """Encoder (wrist centre via belief FK) and camera (tool point) path errors.
+
+    ``orbit``: the nominal tool path as polyline vertices; default: the belief FK of the
+    reference's moving samples (`tool_orbit`).
+    """
     from cornerlab.kinematics.forward import forward_points
     from cornerlab.planning.square import closest_on_polyline, path_error_summary
 
@@ -96,7 +115,7 @@ def square_metrics(belief, square: SquareConfig, reference, axis: dict, camera: 
     side = reference.side[:k]
     wrist = np.array([forward_points(belief, q)["wrist_center"] for q in q_enc[:k]])
     enc_err, enc_foot = closest_on_polyline(wrist, square.corners())
-    orbit = tool_orbit(belief, reference)
+    orbit = tool_orbit(belief, reference) if orbit is None else np.asarray(orbit, float)
     cam_xyz = np.column_stack([camera["x"], camera["y"], camera["z"]])
     cam_err = np.full(len(cam_xyz), np.nan)
     cam_foot = np.full(cam_xyz.shape, np.nan)
@@ -192,15 +211,27 @@ def report_dict(controller, metrics, result) -> dict:
     }
 
 
-def run_square(config: SquareStudyConfig, out_dir, progress=True, overwrite=False) -> SquareOutcome:
-    """The whole experiment; writes out_dir/run, plots and report.json."""
+def run_square(config: SquareStudyConfig, out_dir, progress=True, overwrite=False,
+               controller=None, generator_file=None) -> SquareOutcome:
+    """The whole experiment; writes out_dir/run, plots and report.json.
+
+    ``controller`` / ``generator_file`` override the config's fields when given.
+    """
     from cornerlab.runs.atomic import write_text_atomic
     from cornerlab.runs.run_format import write_run
 
     out_dir = Path(out_dir)
+    if controller is not None or generator_file is not None:
+        config = dc.replace(config, controller=controller or config.controller,
+                            generator_file=(config.generator_file if generator_file is None
+                                            else str(generator_file)))
+    if config.controller == "orbital":
+        from cornerlab.diagrams.square_orbital import run_orbital_square
+
+        return run_orbital_square(config, out_dir, progress=progress, overwrite=overwrite)
     if config.controller != "abb":
-        raise ValueError(f"square: controller {config.controller!r} is not available here "
-                         "(known: abb)")
+        raise ValueError(f"square: controller {config.controller!r} is not available "
+                         "(known: abb, orbital)")
     robot, belief, reference, station, result = simulate_square(config, progress)
     run = make_run(robot, config, result, "abb", "square",
                    notes="RAPID MoveL fine along a 10 cm square (thesis sec 7.1)")
