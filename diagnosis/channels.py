@@ -13,7 +13,8 @@ from the data themselves, with no closed-loop simulation:
               what the motor-side encoders cannot see appears here (joint_offset,
               link_length, camera_registration, backlash, joint_elasticity);
   link        where link-side encoders exist (KUKA KR300 axes 1-3), the link minus
-              the motor position (joint_offset, backlash, joint_elasticity).
+              the motor position (joint_offset, backlash, joint_elasticity):
+              build_link_channel.
 
 Around the nominal belief every effect is linear in its parameters (to first order),
 so each candidate is a regressor matrix X with residual r ~ X p; delay is a discrete
@@ -84,9 +85,23 @@ def drive_law_parts(sig, axis_config, gear_ratio, extra_delay=0):
     idx_ff = np.clip(np.arange(N) - D, 0, N - 1)
     q_prev = np.vstack([sig.q[:1], sig.q[:-1]])
     qd_hat = (sig.q - q_prev) / T
-    u = sig.kp * (sig.q_ref[idx_pos] - sig.q) + (sig.qd_ref[idx_pos] - qd_hat)
+    q_pos = sig.q
+    link_joints = [j - 1 for j in getattr(axis_config, "link_position_feedback", [])]
+    if link_joints:
+        if sig.q_link is None:
+            raise ValueError(f"run {sig.name or '?'}: the drive closes its position loop on "
+                             "link encoders (joints "
+                             f"{[j + 1 for j in link_joints]}) but the run has no q_link columns")
+        q_pos = sig.q.copy()
+        q_pos[:, link_joints] = sig.q_link[:, link_joints]
+    u = sig.kp * (sig.q_ref[idx_pos] - q_pos) + (sig.qd_ref[idx_pos] - qd_hat)
     integral = np.cumsum(T * u, axis=0)
     return u, integral, sig.tau_ff[idx_ff]
+
+
+# Samples at the start of a run (at rest) that give the drive's holding torque when the
+# logged feedforward is relative to the start (drive_settings.feedforward_relative_to_start).
+HOLD_SAMPLES = 10
 
 
 def controller_residual(signals, axis_config, gear_ratio, hidden_ki, extra_delay=0):
@@ -99,6 +114,10 @@ def controller_residual(signals, axis_config, gear_ratio, hidden_ki, extra_delay
         tau_law = n_gear * sig.kv * u + n_gear * ki_eff * integral + ff
         # Samples where the drive saturated or the integral froze are not the law's.
         r = sig.tau - tau_law
+        if sig.feedforward_relative_to_start:
+            # The torque the drive held at rest before the run is not in the logged
+            # feedforward: a constant per joint, read off the first samples.
+            r = r - np.median(r[:HOLD_SAMPLES], axis=0)
         out.append(r)
     return np.vstack(out)
 
@@ -400,6 +419,99 @@ def build_camera_channel(signals, belief, axis_config):
     return None
 
 
+
+
+def gear_torque(sig, belief, computation_delay):
+    """The torque the gears carry (N m, joint side): the applied motor torque less the
+    motor's own inertia torque N^2 J_m qdd."""
+    jm = np.array([j.gear_ratio ** 2 * j.rotor_inertia for j in belief.joints])
+    return applied_torque(sig, computation_delay) - jm * sig.qdd
+
+
+def link_joints_of(signals):
+    """0-based joints whose link encoders are finite in every run with q_link columns."""
+    runs = [s for s in signals if s.q_link is not None]
+    if not runs:
+        return []
+    n = runs[0].q_link.shape[1]
+    return [j for j in range(n) if all(np.all(np.isfinite(s.q_link[:, j])) for s in runs)]
+
+
+def link_residual(signals, belief, computation_delay, joints):
+    """(q_link - q) measured minus the belief's, on `joints`, (N_total, len(joints)) rad.
+
+    The belief's link-minus-motor: the motor encoder's zero error (zero_offset: the link
+    sits at q + zero_offset) less the deflection of its gears, if it has any."""
+    from cornerlab.systems.drivetrain import DEFAULT_STIFFNESS, preload_deflection
+
+    gears = {tr.joint - 1: tr for tr in belief.effects.transmissions}
+    out = []
+    for sig in signals:
+        if sig.q_link is None:
+            continue
+        tau_t = gear_torque(sig, belief, computation_delay)
+        cols = []
+        for j in joints:
+            predicted = np.full(len(sig.t), belief.joints[j].zero_offset)
+            if j in gears:
+                tr = gears[j]
+                k = tr.stiffness if tr.stiffness > 0 else DEFAULT_STIFFNESS
+                predicted = predicted - preload_deflection(tau_t[:, j], k, tr.backlash)
+            cols.append(sig.q_link[:, j] - sig.q[:, j] - predicted)
+        out.append(np.column_stack(cols))
+    return np.vstack(out)
+
+
+# Share of samples the gear torque must spend on each side of zero for a backlash
+# candidate in the link channel.
+MIN_REVERSAL_SHARE = 0.1
+
+
+def build_link_channel(signals, belief, axis_config):
+    """Link minus motor encoder where link encoders exist (q_link columns, e.g. the KUKA
+    KR300's axes 1-3), and the joint_offset / backlash / joint_elasticity candidates of
+    those joints (None without link data).
+
+    Like the camera channel, but on the joint itself: the motor encoder reads the link
+    plus the gear's deflection x = tau_t / k + (b / 2) sign(tau_t) plus its zero error,
+    so q_link - q = zero_offset - x, linear in [zero_offset, compliance, backlash].
+    """
+    joints = link_joints_of(signals)
+    if not joints:
+        return None
+    d = axis_config.computation_delay_samples
+    link_signals = [s for s in signals if s.q_link is not None]
+    r = link_residual(link_signals, belief, d, joints)
+    fit_rows = np.concatenate([s.fit for s in link_signals])
+    white, fit, scale, scales = _whiten(r, fit_rows, absolute_floor=ABSOLUTE_FLOOR["link"])
+    chan = Channel("link", white, fit, scale, "rad")
+    tau_t = np.vstack([gear_torque(s, belief, d) for s in link_signals])
+    m = len(joints)
+    cands = []
+    def regressor(column, values):
+        X = np.zeros((len(values), m, 1))
+        X[:, column, 0] = values
+        return (X / scales[None, :, None]).reshape(-1, 1)
+
+    for c, j in enumerate(joints):
+
+        scale_t = max(np.percentile(np.abs(tau_t[:, j]), 90), 1e-6)
+        smooth_sign = np.tanh(tau_t[:, j] / (0.02 * scale_t))
+        cands.append(Candidate("joint_offset", j + 1, "link", ["zero_offset"],
+                               X=regressor(c, np.ones(len(tau_t))),
+                               apply=_apply_joint_offset(j + 1),
+                               describe=_describe_named(["zero_offset"])))
+        # A dead zone shows only where the gear's torque reverses; on a gear loaded one
+        # way all run (the KR300's axis 3 under gravity) it is an offset in disguise.
+        if min(np.mean(smooth_sign > 0.5), np.mean(smooth_sign < -0.5)) >= MIN_REVERSAL_SHARE:
+            cands.append(Candidate("backlash", j + 1, "link", ["backlash"],
+                                   X=regressor(c, -0.5 * smooth_sign),
+                                   apply=_apply_backlash(j + 1),
+                                   describe=_describe_named(["backlash"])))
+        cands.append(Candidate("joint_elasticity", j + 1, "link", ["compliance"],
+                               X=regressor(c, -tau_t[:, j]), apply=_apply_elasticity(j + 1),
+                               describe=_describe_compliance))
+    return chan, cands
 
 
 def _link_side_belief(belief):

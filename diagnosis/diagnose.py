@@ -5,11 +5,13 @@
 2. replay them through the belief (diagnosis/replay.py): residuals per channel, plotted
    in the views that reveal causes (diagnosis/views.py);
 3. fit every catalog effect's signature on the first part of each run and select the
-   causes the data need (diagnosis/channels.py, diagnosis/selection.py);
+   causes the data need (diagnosis/channels.py, diagnosis/selection.py): camera and link
+   encoders (where the robot has them) first, then the drive law, then the dynamics;
 4. write the causes into an extended model file and replay again: the gain on the
    held-out part, gain = 1 - RMS(extended) / RMS(nominal), per channel.
 """
 
+import dataclasses as dc
 import json
 import time
 from pathlib import Path
@@ -25,6 +27,14 @@ AFFECTED_CHANNEL = {
     "link_length": "camera", "camera_registration": "camera", "backlash": "camera",
     "joint_elasticity": "camera",
 }
+
+
+def affected_channel(candidate) -> str:
+    """The replay channel a fitted candidate shows in: a gear effect found by link
+    encoders shows in the link channel, otherwise AFFECTED_CHANNEL's."""
+    if candidate.channel == "link":
+        return "link"
+    return AFFECTED_CHANNEL[candidate.effect]
 
 
 def load_belief(runs, model):
@@ -59,13 +69,14 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=0.4, progre
         build_camera_channel,
         build_controller_channel,
         build_dynamics_channel,
+        build_link_channel,
     )
+    from cornerlab.diagnosis.drive_settings import drive_settings
     from cornerlab.diagnosis.replay import channel_rms, combine_rms, gains, replay_run, residuals
     from cornerlab.diagnosis.selection import select_in_channel
     from cornerlab.diagnosis.signals import signals_from_run
     from cornerlab.models.effects import RobotEffects
     from cornerlab.runs.run_format import read_run
-    from cornerlab.systems.axis_computer import AxisComputerConfig
 
     wall0 = time.perf_counter()
     selection = selection or SelectionConfig()
@@ -73,7 +84,9 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=0.4, progre
     belief = load_belief(runs, model)
     if not hasattr(belief, "effects") or belief.effects is None:
         belief.effects = RobotEffects()
-    axis_config = AxisComputerConfig()
+    # The drive's delays, integral and position-loop encoders, in log samples: the
+    # channels recompute its law from the logs (IRB 1600 defaults for cornerlab's runs).
+    axis_config = drive_settings(runs[0], where=str(run_dirs[0])).log_axis_config()
     steps = _steps(progress, 2 + 2 * len(runs))
     signals = [signals_from_run(r, belief, holdout_fraction=holdout_fraction, name=str(d))
                for r, d in zip(runs, run_dirs, strict=True)]
@@ -90,10 +103,10 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=0.4, progre
     # also changes gravity, and an elastic gear moves the link the dynamics acts on.
     fitted, logs = [], {}
 
-    def select(name, built):
+    def select(name, built, config=None):
         if built is None:
             return []
-        effects, _, log = select_in_channel(built[0], built[1], selection)
+        effects, _, log = select_in_channel(built[0], built[1], config or selection)
         logs[name] = [{"candidate": c, "bic_drop": float(b), "holdout_gain": float(g)}
                       for c, b, g in log]
         fitted.extend(effects)
@@ -102,6 +115,18 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=0.4, progre
     kinematic = belief.copy()
     for f in select("camera", build_camera_channel(signals, belief, axis_config)):
         f.candidate.apply(kinematic, f.params)
+    # Link encoders (where a robot has them) see each gear's offset, deflection and dead
+    # zone directly: up to three effects per such joint; a gear's deflection (0.1 mrad)
+    # may be far smaller than another joint's encoder offset (mrad) and still be real,
+    # so no threshold relative to the first effect (BIC and held-out checks remain).
+    link = build_link_channel(signals, belief, axis_config)
+    if link is not None:
+        per_joint = len({c.joint for c in link[1]})
+        link_selection = dc.replace(selection, max_effects_per_channel=max(
+            selection.max_effects_per_channel, 3 * per_joint),
+            retry_after_holdout_failure=True, min_relative_bic=0.0)
+        for f in select("link", link, link_selection):
+            f.candidate.apply(kinematic, f.params)
     select("controller", build_controller_channel(signals, belief, axis_config))
     select("dynamics", build_dynamics_channel(signals, kinematic, axis_config))
     steps.update(1)
@@ -124,13 +149,15 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=0.4, progre
             "parameters": cand.describe(f.params),
             "uncertainty": _uncertainty(cand.describe, f.params, f.stderr),
             "gain": {"signature": f.holdout_gain,
-                     AFFECTED_CHANNEL[cand.effect]: gains(extended_rms, nominal_rms).get(
-                         AFFECTED_CHANNEL[cand.effect], float("nan"))},
+                     affected_channel(cand): gains(extended_rms, nominal_rms).get(
+                         affected_channel(cand), float("nan"))},
             "bic_drop": f.bic_drop,
         })
     report = {
         "runs": [str(d) for d in run_dirs],
         "camera_clock_offset_s": {s.name: s.camera_clock_offset for s in signals},
+        "link_clock_offset_s": {s.name: s.link_clock_offset for s in signals
+                                if s.q_link is not None},
         "warnings": {str(d): r.warnings for r, d in zip(runs, run_dirs, strict=True)},
         "nominal_rms": nominal_rms,
         "extended_rms": extended_rms,
@@ -184,6 +211,10 @@ def report_markdown(report) -> str:
     lines += ["", "## Camera clock offsets", ""]
     for k, v in report["camera_clock_offset_s"].items():
         lines.append(f"* {k}: {v * 1e3:.2f} ms")
+    if report.get("link_clock_offset_s"):
+        lines += ["", "## Link encoder clock offsets (against the motor encoders)", ""]
+        for k, v in report["link_clock_offset_s"].items():
+            lines.append(f"* {k}: {v * 1e3:.2f} ms")
     for name in report.get("plots", []):
         lines += ["", f"![{name}]({name})"]
     return "\n".join(lines) + "\n"

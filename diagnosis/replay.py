@@ -26,27 +26,41 @@ class Replay:
 
 
 def replay_run(run, model, *, progress=False, station_config=None):
-    """Simulate `model` (RobotParams, possibly extended) driven by the run's logs."""
+    """Simulate `model` (RobotParams, possibly extended) driven by the run's logs.
+
+    The drive is the run's (diagnosis/drive_settings.py): its gains, and for an imported
+    run its own period (the logged references are interpolated linearly to it and the
+    replayed signals taken at the log's samples), delays, integral, position-loop
+    encoders, and, when its logged feedforward is relative to the start, the model's
+    resting torque at the first sample held on top of it.
+    """
+    from cornerlab.diagnosis.drive_settings import drive_settings, static_torque
     from cornerlab.diagrams.simulate import SafetyLimits, simulate_station
     from cornerlab.diagrams.station import StationConfig, build_station, initial_robot_state
     from cornerlab.systems.reference_player import make_reference_player
 
     config = station_config or StationConfig()
+    settings = drive_settings(run, base=config.axis)
     config.camera.noise_sigma_per_axis = 0.0
     config.camera.occlusion_probability = 0.0
-    config.axis.period = run.meta.period
-    config.plant_time_step = run.meta.period / 4
+    config.axis = settings.axis
+    period = settings.controller_period
+    config.plant_time_step = period / 4
     # The replayed camera samples with the axis computer (then interpolated to the run's
     # camera times): noise-free, it is just the model's tool point.
-    config.camera.sample_period = run.meta.period
-    for name in ("kp", "kv", "ki"):
-        if name in run.meta.gains:
-            setattr(config.axis, name, list(run.meta.gains[name]))
+    config.camera.sample_period = period
     q_ref, qd_ref, tau_ff = run.matrix("q_ref"), run.matrix("qd_ref"), run.matrix("tau_ff")
     scheduled = {g: run.matrix(g) for g in ("kp", "kv", "ki") if run.matrix(g) is not None}
+    if settings.feedforward_relative_to_start:
+        # The drive kept the torque that held the robot before the run: for the model,
+        # its own resting torque at the start.
+        tau_ff = tau_ff + (static_torque(model, q_ref[0]) - tau_ff[0])
+    k = settings.oversampling
+    if k > 1:
+        q_ref, qd_ref, tau_ff = (_upsample(x, k) for x in (q_ref, qd_ref, tau_ff))
 
     def reference_factory(builder):
-        player = make_reference_player(run.meta.period, q_ref, qd_ref, tau_ff, name="replay")
+        player = make_reference_player(period, q_ref, qd_ref, tau_ff, name="replay")
         if scheduled:
             raise ValueError("replay of runs with per-sample gain columns is not supported yet")
         return builder.AddNamedSystem("replay", player)
@@ -58,15 +72,27 @@ def replay_run(run, model, *, progress=False, station_config=None):
         safety=SafetyLimits(max_tracking_error=0.5), progress=progress,
         description="replay")
     n = run.num_joints
-    k = min(len(result.axis["t"]), len(run.t))
-    q = np.column_stack([result.axis[f"q_{i + 1}"][:k] for i in range(n)])
-    tau = np.column_stack([result.axis[f"tau_{i + 1}"][:k] for i in range(n)])
-    link = np.column_stack([np.interp(result.axis["t"][:k], result.true_state["t"],
-                                      result.true_state[f"q_true_{i + 1}"]) for i in range(n)])
+    rows = np.arange(0, len(result.axis["t"]), k)[:len(run.t)]  # the log's samples
+    t = result.axis["t"][rows]
+    q = np.column_stack([result.axis[f"q_{i + 1}"][rows] for i in range(n)])
+    tau = np.column_stack([result.axis[f"tau_{i + 1}"][rows] for i in range(n)])
+    # The link encoders see the links: the plant's joint coordinate plus the motor
+    # encoder's zero error.
+    link = np.column_stack([np.interp(t, result.true_state["t"],
+                                      result.true_state[f"q_true_{i + 1}"])
+                            + model.joints[i].zero_offset for i in range(n)])
     cam = result.camera
-    return Replay(t=result.axis["t"][:k], q=q, tau=tau, camera_t=cam["t"],
+    return Replay(t=t, q=q, tau=tau, camera_t=cam["t"],
                   camera_xyz=np.column_stack([cam["x"], cam["y"], cam["z"]]), q_link=link,
                   complete=result.complete, stop_reason=result.stop_reason)
+
+
+def _upsample(table, k):
+    """Rows at k times the rate, linear between the logged samples (the last held)."""
+    n_rows = len(table)
+    fine = np.arange((n_rows - 1) * k + 1) / k
+    return np.column_stack([np.interp(fine, np.arange(n_rows), table[:, i])
+                            for i in range(table.shape[1])])
 
 
 @dc.dataclass
@@ -122,6 +148,18 @@ def channel_rms(res: Residuals, which="holdout") -> dict:
     if res.link is not None:
         cols = np.isfinite(res.link).any(axis=0)
         out["link"] = float(np.sqrt(np.nanmean(res.link[m][:, cols] ** 2)))
+    return out
+
+
+def joint_rms(res: Residuals) -> dict:
+    """RMS per joint over all samples: {"encoder": [rad]*n, "torque": [N m]*n,
+    "link": [rad or NaN]*n} (the per-axis view of channel_rms)."""
+    out = {"encoder": np.sqrt(np.mean(res.encoder ** 2, axis=0)).tolist(),
+           "torque": np.sqrt(np.mean(res.torque ** 2, axis=0)).tolist()}
+    if res.link is not None:
+        finite = np.isfinite(res.link).any(axis=0)
+        out["link"] = [float(np.sqrt(np.nanmean(res.link[:, j] ** 2))) if finite[j]
+                       else float("nan") for j in range(res.link.shape[1])]
     return out
 
 

@@ -30,6 +30,13 @@ class SelectionConfig:
     # A further effect must explain at least this fraction of what the first explained
     # (BIC drops scale with the squared size of an effect).
     min_relative_bic: float = 0.01
+    # False: the search ends at the first candidate that fails the held-out check. True:
+    # that candidate is set aside and the next best tried; set-aside candidates return
+    # after each acceptance. For channels where several effects share one footprint
+    # (a gear's offset and its deflection, both seen by its link encoder): the offset
+    # alone may clear less than min_holdout_gain of a joint whose deflection is still
+    # unexplained, and pass once the deflection is in.
+    retry_after_holdout_failure: bool = False
 
 
 @dc.dataclass
@@ -91,10 +98,11 @@ def select_in_channel(channel, candidates, config: SelectionConfig):
     current_res = res0
     first_drop = None
     log = []
+    set_aside = []  # failed the held-out check since the last acceptance
     while len([c for c in accepted]) + (delay_choice is not None) < config.max_effects_per_channel:
         best = None
         for cand in candidates:
-            if cand in accepted or (cand is delay_choice):
+            if cand in accepted or (cand is delay_choice) or any(cand is c for c in set_aside):
                 continue
             if cand.effect == "delay":
                 if delay_choice is not None:
@@ -118,13 +126,18 @@ def select_in_channel(channel, candidates, config: SelectionConfig):
         log.append((cand.key, drop, gain))
         if first_drop is None:
             first_drop = drop
-        if (drop < config.min_bic_drop or gain < config.min_holdout_gain
-                or drop < config.min_relative_bic * first_drop):
+        if drop < config.min_bic_drop or drop < config.min_relative_bic * first_drop:
+            break
+        if gain < config.min_holdout_gain:
+            if config.retry_after_holdout_failure:
+                set_aside.append(cand)
+                continue
             break
         if cand.effect == "delay":
             delay_choice = cand
         else:
             accepted.append(cand)
+        set_aside = []
         current_bic, current_res = bic, res_new
 
     # Final joint fit of everything accepted, and each effect's own contribution.

@@ -3,7 +3,8 @@
 Encoder positions are differentiated with a Savitzky-Golay filter (a local cubic fit:
 quantization noise would explode in plain differences); the camera is put on the axis
 computer's clock (its clock offset estimated against the encoders' forward kinematics)
-and the encoder signals are interpolated to the camera's sample times. Every sample
+and the encoder signals are interpolated to the camera's sample times; link encoders
+(q_link) are put on the motor encoders' clock the same way. Every sample
 carries a fit/held-out flag: the first `1 - holdout_fraction` of a run fits the
 effects, the rest scores them.
 """
@@ -40,6 +41,12 @@ class RunSignals:
     camera_clock_offset: float = 0.0
     camera_clock_score: float = float("nan")
     tool_offset: np.ndarray | None = None
+    # The logged feedforward starts at 0 and the drive holds the resting torque on top
+    # (diagnosis/drive_settings.py).
+    feedforward_relative_to_start: bool = False
+    # Link encoders' clock relative to the motor encoders' (t_true = t_link - offset),
+    # estimated and removed from q_link (estimate_link_clock_offset).
+    link_clock_offset: float = 0.0
 
 
 def smooth_derivatives(q, period, window=15, order=3):
@@ -56,6 +63,7 @@ def smooth_derivatives(q, period, window=15, order=3):
 
 def signals_from_run(run, belief, *, holdout_fraction=0.4, estimate_clock=True, name=""):
     """Aligned signals of one run. `belief` (RobotParams) gives the FK for the clock."""
+    from cornerlab.diagnosis.drive_settings import drive_settings
 
     n = run.num_joints
     t = run.t
@@ -79,7 +87,14 @@ def signals_from_run(run, belief, *, holdout_fraction=0.4, estimate_clock=True, 
         name=name, period=period, t=t, q=q, qd=qd, qdd=qdd, tau=run.matrix("tau"),
         q_ref=run.matrix("q_ref"), qd_ref=run.matrix("qd_ref"), tau_ff=run.matrix("tau_ff"),
         qd_hat=qd_hat, fit=fit, q_link=run.matrix("q_link"),
-        tool_offset=np.asarray(run.meta.tool_offset, float), **gains)
+        tool_offset=np.asarray(run.meta.tool_offset, float),
+        feedforward_relative_to_start=drive_settings(run).feedforward_relative_to_start,
+        **gains)
+    if signals.q_link is not None and estimate_clock:
+        offset = estimate_link_clock_offset(t, q, qd, qdd, signals.tau, signals.q_link)
+        if offset is not None:
+            signals.link_clock_offset = offset
+            signals.q_link = shift_columns(t, signals.q_link, offset)
     xyz = run.camera_xyz
     if xyz is not None:
         seen = np.all(np.isfinite(xyz), axis=1)
@@ -120,6 +135,48 @@ def estimate_clock_offset(t, q, cam_t, xyz, belief, period):
     if abs(offset) < 0.5 * period:
         return 0.0, float(score)
     return float(offset), float(score)
+
+
+def estimate_link_clock_offset(t, q, qd, qdd, tau, q_link, max_offset=0.02):
+    """The link encoders' clock offset d (s) against the motor encoders', shared by all
+    joints with link encoders: q_link(t) = link(t - d), so q_link - q ~ c_j - d qd_j +
+    (gear deflection ~ tau_j - J_m qdd_j). Least squares over every such joint with a
+    constant, a torque and an acceleration column per joint (an offset and an elastic
+    gear are not clock errors).
+
+    The KUKA KR300's secondary encoders read 2.7-3.5 ms behind its motor encoders on
+    axes 1-3 in both recorded runs (link - motor = -2.8e-3 s x velocity, the gear's
+    deflection is ten times smaller). Returns None without finite link columns or
+    motion, or when |d| exceeds max_offset (then it is not a clock offset).
+    """
+    cols = [j for j in range(q_link.shape[1]) if np.all(np.isfinite(q_link[:, j]))]
+    if not cols or max(np.ptp(q[:, j]) for j in cols) < 1e-3:
+        return None
+    m, N = len(cols), len(t)
+    blocks, rhs = [], []
+    for c, j in enumerate(cols):
+        X = np.zeros((N, 3 * m + 1))
+        X[:, c] = 1.0
+        X[:, m + c] = tau[:, j]
+        X[:, 2 * m + c] = qdd[:, j]
+        X[:, -1] = -qd[:, j]
+        blocks.append(X)
+        rhs.append(q_link[:, j] - q[:, j])
+    A, b = np.vstack(blocks), np.concatenate(rhs)
+    scale = np.maximum(np.abs(A).max(axis=0), 1e-300)
+    p, *_ = np.linalg.lstsq(A / scale, b, rcond=None)
+    d = float(p[-1] / scale[-1])
+    return d if abs(d) <= max_offset else None
+
+
+def shift_columns(t, values, offset):
+    """values(t + offset) per column (linear, ends held): a signal stamped `offset` late
+    put back on the clock of t."""
+    out = values.copy()
+    for j in range(values.shape[1]):
+        if np.all(np.isfinite(values[:, j])):
+            out[:, j] = np.interp(t + offset, t, values[:, j])
+    return out
 
 
 def _interp_columns(t, values, t_new):

@@ -8,7 +8,9 @@
                 (offsets, lengths, registration) are static and configuration-dependent;
   time shift    cross-correlation of the encoder residual with velocity: a delay is a
                 residual proportional to velocity;
-  frequency     spectrum of the encoder residual: elasticity rings at its resonance.
+  frequency     spectrum of the encoder residual: elasticity rings at its resonance;
+  link          link-encoder residual over time and against torque (where a robot has
+                link encoders).
 """
 
 from pathlib import Path
@@ -82,6 +84,21 @@ def plot_residual_views(out_dir: Path, signals, res, belief, tag="nominal") -> l
     ax.set_title("frequency: resonances and periodic errors")
     ax.legend(fontsize=8)
     files.append(save_figure(fig, out_dir / f"{tag}_frequency.png"))
+
+    if res.link is not None and np.isfinite(res.link).any():
+        # Link encoders (KUKA KR300 axes 1-3): the link minus the replayed link, over time
+        # and against the gear torque (an elastic gear is a slope, backlash a step).
+        cols = [j for j in range(res.link.shape[1]) if np.isfinite(res.link[:, j]).all()]
+        fig, axes = new_figure(2, len(cols), figsize=(4 * len(cols), 6.5), squeeze=False)
+        for c, j in enumerate(cols):
+            axes[0][c].plot(res.t, np.degrees(res.link[:, j]), lw=0.7)
+            axes[0][c].set_title(f"joint {j + 1}: link encoder residual")
+            axes[0][c].set_xlabel("t [s]")
+            axes[0][c].set_ylabel("deg")
+            axes[1][c].plot(signals.tau[:k, j], np.degrees(res.link[:, j]), ".", ms=1.5)
+            axes[1][c].set_xlabel("torque [N m]")
+            axes[1][c].set_ylabel("deg")
+        files.append(save_figure(fig, out_dir / f"{tag}_link.png"))
 
     if res.camera is not None:
         speed = np.linalg.norm(np.column_stack([np.interp(res.camera_t, res.t, v[:, j])

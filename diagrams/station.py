@@ -151,6 +151,20 @@ def build_station(robot_params, reference_source_factory, config: StationConfig 
         builder.Connect(split.get_output_port(0), axis.motor_position)
         builder.Connect(axis.torque, plant.get_actuation_input_port())
 
+    if axis_config.link_position_feedback:
+        # Dual-loop drives: the link encoders see the links, which sit at the plant's
+        # joint coordinate plus the motor encoder's zero error (JointParams.zero_offset).
+        from pydrake.systems.primitives import ConstantVectorSource
+
+        link_split = builder.AddNamedSystem("link_encoders", Demultiplexer([n, n]))
+        builder.Connect(plant.get_state_output_port(), link_split.get_input_port())
+        offsets = builder.AddNamedSystem("link_encoder_offsets", ConstantVectorSource(
+            np.array([j.zero_offset for j in robot_params.joints], float)))
+        link_sum = builder.AddNamedSystem("link_position", Adder(2, n))
+        builder.Connect(link_split.get_output_port(0), link_sum.get_input_port(0))
+        builder.Connect(offsets.get_output_port(), link_sum.get_input_port(1))
+        builder.Connect(link_sum.get_output_port(), axis.GetInputPort("link_position"))
+
     if robot_params.friction:
         # The robot's own friction is part of the robot, not an option of the study.
         from cornerlab.systems.robot_friction import friction_effect
@@ -202,22 +216,31 @@ def player_factory(period, q_ref, qd_ref, tau_ff):
 def initial_robot_state(station, context, q0, tau_ff0):
     """Robot at rest at q0, axis computer settled there (ExtCtrl's switch to "obtain").
 
-    q0 is what the encoders read. With elastic gears the encoders see the motors: the
-    links then hang behind them by the deflection that carries the resting torque.
+    q0 is what the encoders the position loops close on read: the motor encoders, or
+    the link encoders for the joints of the axis computer's link_position_feedback.
+    With elastic gears the encoders see the motors: the links then hang behind them by
+    the deflection that carries the resting torque (or, on a link-encoder joint, the
+    motor stands ahead of the link by it).
     """
     q0 = np.asarray(q0, float)
-    q_link = q0.copy()
+    n = len(q0)
+    preload = np.zeros(n)
     if station.drivetrain is not None:
         from cornerlab.systems.drivetrain import preload_deflection
 
         for tr in station.drivetrain.resolved:
             j = tr.joint - 1
-            q_link[j] -= preload_deflection(tau_ff0[j], tr.stiffness, tr.backlash)
+            preload[j] = preload_deflection(tau_ff0[j], tr.stiffness, tr.backlash)
+    on_link = np.zeros(n, bool)
+    on_link[[j - 1 for j in station.axis_computer.config.link_position_feedback]] = True
+    zero_offset = np.array([jp.zero_offset for jp in station.robot_params.joints], float)
+    q_link = np.where(on_link, q0 - zero_offset, q0 - preload)
+    motor = q_link + preload
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     station.plant.SetPositions(plant_context, q_link)
-    station.plant.SetVelocities(plant_context, np.zeros(len(q0)))
+    station.plant.SetVelocities(plant_context, np.zeros(n))
     axis_context = station.axis_computer.GetMyMutableContextFromRoot(context)
-    station.axis_computer.initialize(axis_context, q0, tau_ff0)
+    station.axis_computer.initialize(axis_context, motor, tau_ff0, q_ref0=q0)
     if station.drivetrain is not None:
         dt_context = station.drivetrain.GetMyMutableContextFromRoot(context)
         station.drivetrain.initialize(dt_context, q_link, tau_ff0)

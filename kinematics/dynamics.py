@@ -32,7 +32,12 @@ import dataclasses as dc
 import numpy as np
 
 from cornerlab.models.robot_params import RobotParams
-from cornerlab.models.robot_plant import RobotModel, _spatial_inertia, dh_transform
+from cornerlab.models.robot_plant import (
+    RobotModel,
+    _spatial_inertia,
+    base_transform,
+    dh_transform,
+)
 
 
 @dc.dataclass
@@ -192,7 +197,8 @@ def add_arm3(plant, params: RobotParams, q456, name: str = "arm3") -> Arm3Model:
         "base", instance, _spatial_inertia(max(params.base_mass, 1e-3), [0, 0, 0.1],
                                            [1e-2, 1e-2, 1e-2, 0, 0, 0])
     )
-    plant.WeldFrames(plant.world_frame(), base.body_frame())
+    plant.WeldFrames(plant.world_frame(), base.body_frame(),
+                     RigidTransform(base_transform(params)))
     bodies, joints, actuators = [base], [], []
     for i, (jp, lp) in enumerate(zip(params.joints, params.links, strict=True), start=1):
         body = plant.AddRigidBody(lp.name, instance, _spatial_inertia(lp.mass, lp.com, lp.inertia))

@@ -3,7 +3,9 @@
 ``dh_frames`` multiplies the DH matrices of eq 3.3 directly and never touches the
 MultibodyPlant, so tests can use it as an independent check of the plant that
 models/robot_plant.py builds; ``plant_points`` asks the plant the same questions.
-All positions are in metres in the base frame (= world frame of the plant).
+All positions are in metres in the world frame of the plant: the base frame (DH frame 0)
+placed by ``RobotParams.base_xyz`` / ``base_rpy`` (the identity by default, so for the IRB
+1600 world = base frame).
 """
 
 from __future__ import annotations
@@ -12,19 +14,20 @@ import numpy as np
 
 from cornerlab.kinematics.joint_checks import check_joint_vector
 from cornerlab.models.robot_params import RobotParams
-from cornerlab.models.robot_plant import dh_transform
+from cornerlab.models.robot_plant import base_transform, dh_transform
 
 POINT_NAMES = ("flange", "wrist_center", "tool")
 
 
 def dh_frames(params: RobotParams, q) -> list[np.ndarray]:
-    """Poses T_0^i (eq 3.18) of DH frames i = 0..n in the base frame, as 4x4 arrays.
+    """Poses X_W T_0^i (eq 3.18) of DH frames i = 0..n in the world frame, as 4x4 arrays.
 
-    T_0^i = A_1 ... A_i (eq 3.1) with theta_i = sign_i q_i + theta_offset_i + zero_offset_i.
-    Frame 0 is the base (identity), frame n the flange. q is not limit-checked.
+    T_0^i = A_1 ... A_i (eq 3.1) with theta_i = sign_i q_i + theta_offset_i + zero_offset_i,
+    prepended by the base pose X_W = base_transform(params) (identity by default). Frame 0
+    is the base, frame n the flange. q is not limit-checked.
     """
     q = check_joint_vector(params, q, check_limits=False)
-    frames = [np.eye(4)]
+    frames = [base_transform(params)]
     for jp, qi in zip(params.joints, q, strict=True):
         theta = jp.sign * qi + jp.theta_offset + jp.zero_offset
         frames.append(frames[-1] @ dh_transform(theta, jp.d, jp.a, jp.alpha))
@@ -38,7 +41,7 @@ def _points_from_poses(X_flange: np.ndarray, p_wc: np.ndarray, params: RobotPara
 
 def forward_points(params: RobotParams, q) -> dict:
     """Flange origin, wrist centre (origin of frame ``params.wrist_center_frame``) and
-    tracked tool point (flange pose applied to ``params.tool.tracked_point``), m, base frame."""
+    tracked tool point (flange pose applied to ``params.tool.tracked_point``), m, world frame."""
     frames = dh_frames(params, q)
     return _points_from_poses(frames[-1], frames[params.wrist_center_frame][:3, 3], params)
 

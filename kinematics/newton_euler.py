@@ -16,7 +16,8 @@ backward, i = n..1 (f_{n+1} = tau_{n+1} = 0):
     joint torque_i = b_i . tau_i + N_i^2 J_m,i qdd_i
 
 R_i is the rotation of DH frame i in frame i-1 (eq 3.3), b_i = sign_i R_i^T z the joint
-axis in frame i, g_i gravity in frame i, I_i the inertia about the centre of mass in
+axis in frame i, g_i gravity in frame i (gravity is -z of the world; a rotated base,
+RobotParams.base_rpy, turns it in frame 0), I_i the inertia about the centre of mass in
 frame-i axes. (Eq 3.56 as printed in the thesis has a sign/typo in the moment terms;
 this is Spong's form.) The drive term models what Drake does with
 JointActuator rotor inertia: a diagonal N^2 J_m added to M (no gyroscopic rotor terms).
@@ -97,12 +98,24 @@ def _angles(x, n: int, what: str) -> np.ndarray:
     return x
 
 
-def _rne(joints, bodies, q, qd, qdd, gravity: float) -> np.ndarray:
+def _base_rotation(params: RobotParams) -> np.ndarray:
+    """Rotation of the base in the world, Rz(yaw) Ry(pitch) Rx(roll) of base_rpy (written
+    out here so this module stays independent of the plant's code)."""
+    r, p, y = (float(v) for v in params.base_rpy)
+    rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
+    ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
+    rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def _rne(joints, bodies, q, qd, qdd, gravity: float, R_world_base=None) -> np.ndarray:
     """The recursion over len(joints) links; bodies[i] = (mass, com, I_c) in frame i+1."""
     n = len(joints)
     Rs, ps = zip(*(_dh_rotation_translation(jp, qi) for jp, qi in zip(joints, q, strict=True)),
                  strict=True)
     g0 = np.array([0.0, 0.0, -gravity])
+    if R_world_base is not None:
+        g0 = R_world_base.T @ g0  # gravity in frame 0
     omega, alpha, a_e = np.zeros(3), np.zeros(3), np.zeros(3)
     R_0i = np.eye(3)
     fwd = []
@@ -138,7 +151,7 @@ def rne_3dof(params: RobotParams, q123, qd123, qdd123, q456=(0.0, 0.0, 0.0),
              gravity: float | None = None) -> np.ndarray:
     """Joint torques (N m) of the 3-DOF arm, wrist locked at q456 and lumped into link 3.
 
-    ``gravity`` (m/s^2, along -z of the base) defaults to ``params.gravity``.
+    ``gravity`` (m/s^2, along -z of the world) defaults to ``params.gravity``.
     Returns tau (3,) with M3 qdd + C3 qd + G3 = tau (eq 3.54).
     """
     params.validate()
@@ -153,7 +166,7 @@ def rne_3dof(params: RobotParams, q123, qd123, qdd123, q456=(0.0, 0.0, 0.0),
               for i in range(2)]
     bodies.append(lumped_wrist(params, q456))
     g = params.gravity if gravity is None else float(gravity)
-    return _rne(params.joints[:3], bodies, q, qd, qdd, g)
+    return _rne(params.joints[:3], bodies, q, qd, qdd, g, _base_rotation(params))
 
 
 def rne_6dof(params: RobotParams, q, qd, qdd, gravity: float | None = None) -> np.ndarray:
@@ -169,4 +182,4 @@ def rne_6dof(params: RobotParams, q, qd, qdd, gravity: float | None = None) -> n
                                      (tool.mass, tool.com, inertia_matrix(tool.inertia),
                                       np.eye(3), np.zeros(3))])
     g = params.gravity if gravity is None else float(gravity)
-    return _rne(params.joints, bodies, q, qd, qdd, g)
+    return _rne(params.joints, bodies, q, qd, qdd, g, _base_rotation(params))

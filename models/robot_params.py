@@ -96,7 +96,13 @@ class RobotParams:
     links: list[LinkParams] = dc.field(default_factory=list)
     tool: ToolParams = dc.field(default_factory=ToolParams)
     base_mass: float = 0.0  # kg, welded to the world: no dynamic effect, kept for the record
-    gravity: float = 9.81  # m/s^2, along -z of the base frame
+    # Pose of the base (DH frame 0) in the world: X_WB = Trans(base_xyz) Rot(base_rpy), with
+    # Drake's roll-pitch-yaw R = Rz(yaw) Ry(pitch) Rx(roll). Zero for a floor-mounted arm
+    # whose DH frame 0 has z up (the IRB 1600); the KUKA KR300's DH table is written for a
+    # base rotated by pi about x (models/kr300.yaml).
+    base_xyz: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m
+    base_rpy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])  # rad
+    gravity: float = 9.81  # m/s^2, along -z of the world frame
     # Index (0-based) of the DH frame whose origin is the wrist centre
     # (the point the 3-DOF model of thesis sections 4.2 and 5.3 positions).
     wrist_center_frame: int = 4
@@ -136,6 +142,11 @@ class RobotParams:
                 raise ValueError(f"link {i} ({link.name}): mass must be > 0")
             if len(link.com) != 3 or len(link.inertia) != 6:
                 raise ValueError(f"link {i} ({link.name}): com needs 3 and inertia 6 numbers")
+        for field in ("base_xyz", "base_rpy"):
+            values = getattr(self, field)
+            if len(values) != 3 or not all(math.isfinite(v) for v in values):
+                raise ValueError(f"robot {self.name!r}: {field} needs 3 finite numbers, "
+                                 f"got {values}")
         if not 0 < self.wrist_center_frame <= self.num_joints:
             raise ValueError(f"wrist_center_frame {self.wrist_center_frame} out of range")
         self._validate_friction()

@@ -51,6 +51,24 @@ def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     )
 
 
+def base_transform(params: RobotParams) -> np.ndarray:
+    """X_WB, the base (DH frame 0) in the world, as a 4x4 matrix (numpy only).
+
+    Trans(base_xyz) Rz(yaw) Ry(pitch) Rx(roll), roll-pitch-yaw = params.base_rpy (Drake's
+    RollPitchYaw convention); the identity for the default zero pose.
+    """
+    roll, pitch, yaw = (float(v) for v in params.base_rpy)
+    cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
+                              np.cos(yaw), np.sin(yaw))
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    X = np.eye(4)
+    X[:3, :3] = rz @ ry @ rx
+    X[:3, 3] = np.asarray(params.base_xyz, float)
+    return X
+
+
 def _spatial_inertia(mass, com, inertia):
     from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 
@@ -61,7 +79,8 @@ def _spatial_inertia(mass, com, inertia):
 
 
 def add_robot(plant, params: RobotParams, name: str = "robot") -> RobotModel:
-    """Add the robot to an un-finalized plant, welded to the world at its base frame."""
+    """Add the robot to an un-finalized plant, its base welded to the world at
+    ``base_transform(params)`` (the identity unless base_xyz / base_rpy are set)."""
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.multibody.tree import FixedOffsetFrame, RevoluteJoint
 
@@ -71,7 +90,8 @@ def add_robot(plant, params: RobotParams, name: str = "robot") -> RobotModel:
         "base", instance, _spatial_inertia(max(params.base_mass, 1e-3), [0, 0, 0.1],
                                            [1e-2, 1e-2, 1e-2, 0, 0, 0])
     )
-    plant.WeldFrames(plant.world_frame(), base.body_frame())
+    plant.WeldFrames(plant.world_frame(), base.body_frame(),
+                     RigidTransform(base_transform(params)))
     bodies, joints, actuators = [base], [], []
     for jp, lp in zip(params.joints, params.links, strict=True):
         body = plant.AddRigidBody(lp.name, instance, _spatial_inertia(lp.mass, lp.com, lp.inertia))

@@ -33,6 +33,12 @@ What the real axis computer does that this system models:
   * torque limits (joint side), with the integrator frozen while saturated.
 Gains can change while running: optional input ports kp, kv, ki (Table 2.1 units)
 override the configured gains each sample (the orbital controller schedules them).
+
+Dual-loop drives (the KUKA KR300's axes 1-3, whose drives log their following error
+against secondary encoders on the links): for the joints in `link_position_feedback`
+the position term uses the link_position input (the link encoder) instead of the motor
+encoder, u = Kp (q_ref - q_link_hat) + (qd_ref - qd_hat); the velocity estimate stays
+the motor encoder's difference. For a rigid joint both encoders read the same.
 """
 
 import dataclasses as dc
@@ -58,6 +64,8 @@ class AxisComputerConfig:
     encoder_counts_per_rev: int = 2**17  # 0 disables quantization
     reference_delay_samples: int = 2
     computation_delay_samples: int = 1
+    # 1-based joints whose position loop closes on the link encoder (input link_position).
+    link_position_feedback: list[int] = dc.field(default_factory=list)
 
 
 def joint_side_gains(kv, ki, hidden_ki, gear_ratio):
@@ -129,8 +137,9 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
 
         Inputs: q_ref, qd_ref, tau_ff (joint side, SI), motor_position (the motor
         shaft angle expressed on the joint side: q for a rigid joint), optional kp,
-        kv, ki (Table 2.1 units). Outputs: torque (joint side, N m), and the signals
-        ExtCtrl logs at sample k: encoder_position, velocity_estimate, and `log`
+        kv, ki (Table 2.1 units), link_position (link encoders; read only for the
+        joints of config.link_position_feedback). Outputs: torque (joint side, N m),
+        and the signals ExtCtrl logs at sample k: encoder_position, velocity_estimate, and `log`
         = [q_ref, qd_ref, tau_ff (as received), encoder_position, velocity_estimate,
         torque command] (6n numbers, see LOG_FIELDS).
         """
@@ -149,6 +158,12 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
                 if len(getattr(config, name)) != n:
                     raise ValueError(f"axis computer: {name} has {len(getattr(config, name))}"
                                      f" entries for {n} joints")
+            self._link_joints = np.zeros(n, bool)
+            for j in config.link_position_feedback:
+                if not (isinstance(j, int | np.integer) and 1 <= j <= n):
+                    raise ValueError(f"axis computer: link_position_feedback joint {j!r} is "
+                                     f"not a joint number 1..{n}")
+                self._link_joints[j - 1] = True
             self._D = int(config.reference_delay_samples)
             self._d = int(config.computation_delay_samples)
             if self._D < 0 or self._d < 0:
@@ -161,6 +176,7 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
             self.kp_in = self.DeclareVectorInputPort("kp", n)
             self.kv_in = self.DeclareVectorInputPort("kv", n)
             self.ki_in = self.DeclareVectorInputPort("ki", n)
+            self.link_position = self.DeclareVectorInputPort("link_position", n)
 
             # Discrete state layout (all in one vector so a run can be copied/reset):
             #   ref buffer: D rows of [q_ref, qd_ref, tau_ff] (oldest first)
@@ -228,7 +244,11 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
             tau_ff = full[self._d, 2 * n:]
             kp, kv, ki = self._gains(context)
             qd_hat = (q_hat - x[L["q_prev"]]) / self._T
-            u = kp * (q_ref - q_hat) + (qd_ref - qd_hat)
+            q_pos = q_hat
+            if self._link_joints.any():
+                q_pos = np.where(self._link_joints,
+                                 self.quantize(self.link_position.Eval(context)), q_hat)
+            u = kp * (q_ref - q_pos) + (qd_ref - qd_hat)
             integral = x[L["integral"]] + self._T * u
             tau = kv * u + ki * integral + tau_ff
             saturated = np.abs(tau) > self._tau_max
@@ -263,14 +283,16 @@ def make_axis_computer(config: AxisComputerConfig, gear_ratio, torque_limit):
             x = context.get_discrete_state(self._state_index).get_value()
             output.SetFromVector(x[self._layout["log"]][4 * self.n:5 * self.n])
 
-        def initialize(self, context, q0, tau_ff0=None):
+        def initialize(self, context, q0, tau_ff0=None, q_ref0=None):
             """Start at rest at q0, as after ExtCtrl's switch to "obtain": delay line and
-            torque pipeline hold the first references, the encoder history holds q0."""
+            torque pipeline hold the first references (q_ref0, default q0), the encoder
+            history holds q0 (the motor encoders)."""
             n, L = self.n, self._layout
             q0 = np.asarray(q0, float)
             tau0 = np.zeros(n) if tau_ff0 is None else np.asarray(tau_ff0, float)
+            ref0 = q0 if q_ref0 is None else np.asarray(q_ref0, float)
             x = np.zeros(context.get_discrete_state(self._state_index).size())
-            received = np.concatenate([q0, np.zeros(n), tau0])
+            received = np.concatenate([ref0, np.zeros(n), tau0])
             x[L["refbuf"]] = np.tile(received, self._D + self._d)
             x[L["q_prev"]] = self.quantize(q0)
             x[L["pipeline"]] = np.tile(tau0, self._d)

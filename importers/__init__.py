@@ -1,0 +1,1 @@
+"""Importers: recorded data of other robots and controllers -> the measured-run format."""
