@@ -91,6 +91,8 @@ def cmd_square(args):
     config.controller = args.controller
     if args.model:
         config.robot_model = args.model
+    if args.generator:
+        config.generator_file = str(args.generator)
     outcome = run_square(config, args.out, progress=not args.no_progress,
                          overwrite=args.overwrite)
     _print_json({k: v for k, v in outcome.report.items() if k != "per_side"})
@@ -143,6 +145,28 @@ def cmd_score(args):
     _print_json(report)
 
 
+def cmd_optimize(args):
+    from cornerlab.optimization.motion_generator import run_optimize
+
+    report = run_optimize(args.out, starts=args.starts, progress=not args.no_progress,
+                          workers=args.workers)
+    _print_json({"sides": [{k: side[k] for k in ("cost", "peak_speed_m_s", "duration_s")}
+                           for side in report["sides"]], "wall_seconds": report["wall_seconds"]})
+
+
+def cmd_compare(args):
+    from cornerlab.diagrams.compare import run_compare
+
+    report = run_compare(args.out, progress=not args.no_progress, generator_file=args.generator)
+    _print_json(report)
+
+
+def cmd_import_kuka(args):
+    from cornerlab.importers.kuka_kr300 import import_kuka_run
+
+    _print_json({"run": str(import_kuka_run(args.path, args.out, overwrite=args.overwrite))})
+
+
 def cmd_study(args):
     from cornerlab.studies import run_main_study
 
@@ -184,10 +208,37 @@ def build_parser() -> argparse.ArgumentParser:
     show.set_defaults(func=cmd_show)
 
     square = sub.add_parser("square", help="the 10 cm square experiment (thesis ch. 7)")
-    square.add_argument("--controller", choices=["abb"], default="abb")
+    square.add_argument("--controller", choices=["abb", "orbital"], default="abb")
+    square.add_argument("--generator", type=Path,
+                        help="orbital: the motion-generator YAML (default: the shipped one, "
+                             "models/orbital_generator.yaml)")
     square.add_argument("--out", type=Path, required=True)
     _add_config_args(square)
     square.set_defaults(func=cmd_square)
+
+    opt = sub.add_parser("optimize", help="the motion generators h(theta) per side "
+                                          "(MathematicalProgram + IPOPT, multi-start)")
+    opt.add_argument("--out", type=Path, required=True)
+    opt.add_argument("--starts", type=int, default=8, help="initial guesses per side")
+    opt.add_argument("--workers", type=int, default=2, help="processes (cores)")
+    opt.add_argument("--no-progress", action="store_true")
+    opt.set_defaults(func=cmd_optimize)
+
+    cmp_ = sub.add_parser("compare", help="ABB profile, Toppra, single- and multi-start "
+                                          "optimum on the square")
+    cmp_.add_argument("--out", type=Path, required=True)
+    cmp_.add_argument("--generator", type=Path, help="the multi-start generator YAML")
+    cmp_.add_argument("--no-progress", action="store_true")
+    cmp_.set_defaults(func=cmd_compare)
+
+    imp = sub.add_parser("import", help="convert another robot's recordings into a run")
+    imp_sub = imp.add_subparsers(dest="importer", required=True)
+    kk = imp_sub.add_parser("kuka-kr300", help="a recorded KUKA KR300 R2500 run (.mat)")
+    kk.add_argument("path", type=Path, help="the run folder or its .mat file (a relative path "
+                    "that does not exist is looked up under $CORNERLAB_KUKA_DATA)")
+    kk.add_argument("--out", type=Path, required=True, help="the run folder to write")
+    kk.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    kk.set_defaults(func=cmd_import_kuka)
 
     fr = sub.add_parser("friction", help="friction identification and validation (thesis 4.1)")
     fr_sub = fr.add_subparsers(dest="friction_command", required=True)

@@ -35,6 +35,33 @@ def _friction_validation(out: Path, progress: bool) -> dict:
     return {"improvement_pct": report["improvement_pct"], "circle": report["circle"]}
 
 
+def _optimize(out: Path, progress: bool) -> dict:
+    from cornerlab.optimization.motion_generator import run_optimize
+
+    report = run_optimize(out, progress=progress)
+    return {"sides": [{k: side[k] for k in ("cost", "peak_speed_m_s", "duration_s")}
+                      for side in report["sides"]], "wall_seconds": report["wall_seconds"]}
+
+
+def _compare(out: Path, progress: bool) -> dict:
+    from cornerlab.diagrams.compare import run_compare
+
+    # With the generators this study just optimized (a sibling part's folder).
+    opt = out.parent / "optimize"
+    return run_compare(out, progress=progress, generator_file=opt / "generator.yaml",
+                       single_start_file=opt / "generator_single_start.yaml")
+
+
+def _kuka(out: Path, progress: bool) -> dict:
+    from cornerlab.diagnosis.kuka_study import default_data_dir, run_kuka_study
+
+    data = default_data_dir()
+    if not (Path(data) / "A").exists():
+        print(f"KUKA KR300 data not found in {data}: set CORNERLAB_KUKA_DATA (skipped)")
+        return {"skipped": f"no data in {data}"}
+    return run_kuka_study(out, progress=progress)
+
+
 SHIPPED_LAB_RUN = Path(__file__).resolve().parent / "data" / "lab_twin_sine"
 
 
@@ -66,8 +93,11 @@ PARTS = [
     ("square_abb", _square_abb),
     ("friction_identification", _friction_identification),
     ("friction_validation", _friction_validation),
+    ("optimize", _optimize),
+    ("compare", _compare),
     ("diagnosis_lab_twin", _diagnose_lab_twin),
     ("thesis_puzzle", _thesis_puzzle),
+    ("kuka_kr300", _kuka),
 ]
 
 

@@ -78,11 +78,29 @@ def _replay():
     return build_station(default_robot(), factory, StationConfig(), name="replay").diagram
 
 
+def _square_orbital():
+    from cornerlab.diagrams.square import SquareStudyConfig, load_models
+    from cornerlab.diagrams.square_orbital import (
+        build_orbital_station,
+        friction_terms,
+        load_generators,
+    )
+
+    config = SquareStudyConfig(controller="orbital")
+    robot, belief = load_models(config)
+    generators, _ = load_generators(config.square, config.generator_file)
+    station, _, _ = build_orbital_station(robot, belief, generators, config,
+                                          feedforward_terms=friction_terms(config))
+    return station.diagram
+
+
 # name -> (builder returning a Diagram, description)
 DIAGRAMS = {
     "square_abb": (_square_abb, "10 cm square, RAPID MoveL references + ABB axis computer"),
     "square_friction_compensated": (_square_friction_compensated,
                                     "the square with the friction compensator (eqs 4.15-4.16)"),
+    "square_orbital": (_square_orbital, "the square with the orbital controller scheduling "
+                                        "the axis computer (eq 6.3) and the friction map"),
     "replay": (_replay, "the diagnosis' replay: a measured run's logs drive the belief"),
     "lab_twin_elastic": (_lab_twin_elastic,
                          "a lab-twin robot: elastic axis-2 gear (drivetrain) and a balancer"),

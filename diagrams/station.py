@@ -19,11 +19,10 @@ import dataclasses as dc
 import numpy as np
 
 from cornerlab.systems.axis_computer import ABB_SAMPLE_PERIOD, AxisComputerConfig
+from cornerlab.systems.camera import CameraConfig
 
 
 def _default_camera_config():
-    from cornerlab.systems.camera import CameraConfig
-
     # Sampled with the axis computer: the plant's state exists only at its steps, so a
     # camera between steps would see a held (up to 1 ms old) state, ~0.3 mm at 0.3 m/s.
     return CameraConfig(sample_period=ABB_SAMPLE_PERIOD)
@@ -34,7 +33,7 @@ class StationConfig:
     # The robot is stepped 4 times per axis-computer sample (1.008 ms).
     plant_time_step: float = ABB_SAMPLE_PERIOD / 4
     axis: AxisComputerConfig = dc.field(default_factory=AxisComputerConfig)
-    camera: object = dc.field(default_factory=_default_camera_config)  # CameraConfig
+    camera: CameraConfig = dc.field(default_factory=_default_camera_config)
     log_plant_state: bool = True
 
 
