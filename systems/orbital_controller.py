@@ -290,4 +290,5 @@ def make_orbital_controller(belief_params, square, generators, axis_config,
             x[L["kp"]], x[L["kv"]], x[L["ki"]] = kp, kv, ki_out
             context.get_mutable_discrete_state(self._state).SetFromVector(x)
 
+    OrbitalController.__qualname__ = "OrbitalController"  # reads well in rendered diagrams
     return OrbitalController()
