@@ -343,12 +343,14 @@ def build_dynamics_channel(signals, belief, axis_config):
                                 "viscous_neg_delta"],
                                X=(X / scales[None, :, None]).reshape(-1, 4),
                                apply=_apply_friction(j), describe=_describe_friction(belief, j)))
-        Xs = np.zeros((len(v), n, 3))
-        Xs[:, j - 1, :] = -np.column_stack([np.sin(q[:, j - 1]), np.cos(q[:, j - 1]),
-                                            np.ones(len(q))])
+        # A balancer-like torque A sin q + B cos q = C sin(q + phi): configuration-
+        # dependent by nature. No constant term: a constant looks like a friction bias
+        # over one direction of motion and extrapolates badly to other configurations.
+        Xs = np.zeros((len(v), n, 2))
+        Xs[:, j - 1, :] = -np.column_stack([np.sin(q[:, j - 1]), np.cos(q[:, j - 1])])
         cands.append(Candidate("static_torque", j, "dynamics",
-                               ["sin_amplitude", "cos_amplitude", "offset"],
-                               X=(_interval_mean_rows(Xs) / scales[None, :, None]).reshape(-1, 3),
+                               ["sin_amplitude", "cos_amplitude"],
+                               X=(_interval_mean_rows(Xs) / scales[None, :, None]).reshape(-1, 2),
                                apply=_apply_static(j), describe=_describe_static))
     heavier = rigid.copy()
     tool = heavier.tool
@@ -606,7 +608,7 @@ def _describe_hidden(j, hidden):
 
 
 def _describe_static(p):
-    return {"sin_amplitude": float(p[0]), "cos_amplitude": float(p[1]), "offset": float(p[2]),
+    return {"sin_amplitude": float(p[0]), "cos_amplitude": float(p[1]),
             "amplitude": float(np.hypot(p[0], p[1]))}
 
 
@@ -652,8 +654,7 @@ def _apply_friction(joint):
 def _apply_static(joint):
     def apply(model, p):
         model.effects.static_torques.append(StaticTorqueParams(
-            joint=joint, sin_amplitude=float(p[0]), cos_amplitude=float(p[1]),
-            offset=float(p[2])))
+            joint=joint, sin_amplitude=float(p[0]), cos_amplitude=float(p[1])))
 
     return apply
 
