@@ -266,7 +266,7 @@ def plot_counterbalance(out, runs, diagnoses):
         for c in rep["causes"]:
             if c["effect"] == "static_torque" and c["joint"] == 2:
                 p = c["parameters"]
-                tau = p["sin_amplitude"] * np.sin(q) + p["cos_amplitude"] * np.cos(q) + p.get("offset", 0.0)
+                tau = p["sin_amplitude"] * np.sin(q) + p["cos_amplitude"] * np.cos(q)
                 ax.plot(np.degrees(q), tau / 1e3, lw=2, label=f"static_torque[2] fitted on {name}")
     ax.plot(np.degrees(q), -source_counterbalance(q) / 1e3, "k--", lw=1.5,
             label="source's gas-spring model (sign as applied)")
