@@ -34,9 +34,6 @@ import numpy as np
 from cornerlab.models.robot_params import RobotParams
 from cornerlab.models.robot_plant import (
     RobotModel,
-    _spatial_inertia,
-    base_transform,
-    dh_transform,
 )
 
 
@@ -177,8 +174,7 @@ def add_arm3(plant, params: RobotParams, q456, name: str = "arm3") -> Arm3Model:
     rotation between those two frames at Rot_z(sign * q_i). Drives exist on joints 1-3
     only (a locked joint's rotor does not move).
     """
-    from pydrake.math import RigidTransform, RotationMatrix
-    from pydrake.multibody.tree import FixedOffsetFrame, RevoluteJoint, WeldJoint
+    from cornerlab.models.robot_plant import add_robot
 
     params.validate()
     n = params.num_joints
@@ -191,72 +187,19 @@ def add_arm3(plant, params: RobotParams, q456, name: str = "arm3") -> Arm3Model:
         lo, hi = params.joints[k - 1].position_limits
         if not lo <= qk <= hi:
             raise ValueError(f"add_arm3: q{k} = {qk} outside joint {k} limits [{lo}, {hi}]")
-
-    instance = plant.AddModelInstance(name)
-    base = plant.AddRigidBody(
-        "base", instance, _spatial_inertia(max(params.base_mass, 1e-3), [0, 0, 0.1],
-                                           [1e-2, 1e-2, 1e-2, 0, 0, 0])
-    )
-    plant.WeldFrames(plant.world_frame(), base.body_frame(),
-                     RigidTransform(base_transform(params)))
-    bodies, joints, actuators = [base], [], []
-    for i, (jp, lp) in enumerate(zip(params.joints, params.links, strict=True), start=1):
-        body = plant.AddRigidBody(lp.name, instance, _spatial_inertia(lp.mass, lp.com, lp.inertia))
-        on_parent = plant.AddFrame(
-            FixedOffsetFrame(
-                f"{jp.name}_parent",
-                bodies[-1].body_frame(),
-                RigidTransform(RotationMatrix.MakeZRotation(jp.theta_offset + jp.zero_offset)),
-            )
-        )
-        X_child_body = RigidTransform(dh_transform(0.0, jp.d, jp.a, jp.alpha))
-        on_child = plant.AddFrame(
-            FixedOffsetFrame(f"{jp.name}_child", body.body_frame(), X_child_body.inverse())
-        )
-        if i <= 3:
-            joint = plant.AddJoint(
-                RevoluteJoint(jp.name, on_parent, on_child, np.array([0.0, 0.0, jp.sign]))
-            )
-            joint.set_position_limits([jp.position_limits[0]], [jp.position_limits[1]])
-            joint.set_velocity_limits([-jp.velocity_limit], [jp.velocity_limit])
-            actuator = plant.AddJointActuator(f"{jp.name}_drive", joint, jp.torque_limit)
-            actuator.set_default_gear_ratio(jp.gear_ratio)
-            actuator.set_default_rotor_inertia(jp.rotor_inertia)
-            joints.append(joint)
-            actuators.append(actuator)
-        else:
-            X_locked = RigidTransform(RotationMatrix.MakeZRotation(jp.sign * q456[i - 4]))
-            plant.AddJoint(WeldJoint(f"{jp.name}_locked", on_parent, on_child, X_locked))
-        bodies.append(body)
-
-    flange = bodies[-1]
-    tool = params.tool
-    if tool.mass > 0:
-        tool_body = plant.AddRigidBody(
-            tool.name, instance, _spatial_inertia(tool.mass, tool.com, tool.inertia)
-        )
-        plant.WeldFrames(flange.body_frame(), tool_body.body_frame())
-    tool_frame = plant.AddFrame(
-        FixedOffsetFrame("tool_point", flange.body_frame(), RigidTransform(tool.tracked_point))
-    )
-    wrist = plant.AddFrame(
-        FixedOffsetFrame(
-            "wrist_center", bodies[params.wrist_center_frame].body_frame(), RigidTransform()
-        )
-    )
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -params.gravity])
+    model = add_robot(plant, params, name, locked={k: qk for k, qk in enumerate(q456, start=4)})
     return Arm3Model(
         plant=plant,
         params=params,
         q456=q456.copy(),
-        instance=instance,
-        joints=joints,
-        actuators=actuators,
-        bodies=bodies,
-        base_frame=base.body_frame(),
-        flange_frame=flange.body_frame(),
-        wrist_center_frame=wrist,
-        tool_frame=tool_frame,
+        instance=model.instance,
+        joints=model.joints,
+        actuators=model.actuators,
+        bodies=model.bodies,
+        base_frame=model.base_frame,
+        flange_frame=model.flange_frame,
+        wrist_center_frame=model.wrist_center_frame,
+        tool_frame=model.tool_frame,
     )
 
 

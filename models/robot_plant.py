@@ -78,11 +78,17 @@ def _spatial_inertia(mass, com, inertia):
     )
 
 
-def add_robot(plant, params: RobotParams, name: str = "robot") -> RobotModel:
+def add_robot(plant, params: RobotParams, name: str = "robot", locked=None) -> RobotModel:
     """Add the robot to an un-finalized plant, its base welded to the world at
-    ``base_transform(params)`` (the identity unless base_xyz / base_rpy are set)."""
+    ``base_transform(params)`` (the identity unless base_xyz / base_rpy are set).
+
+    ``locked`` ({joint number: q}) welds those joints at a fixed angle (the 3-DOF arm of
+    the thesis locks the wrist): no joint, no drive, the same frames.
+    """
     from pydrake.math import RigidTransform, RotationMatrix
-    from pydrake.multibody.tree import FixedOffsetFrame, RevoluteJoint
+    from pydrake.multibody.tree import FixedOffsetFrame, RevoluteJoint, WeldJoint
+
+    locked = dict(locked or {})
 
     params.validate()
     instance = plant.AddModelInstance(name)
@@ -93,7 +99,7 @@ def add_robot(plant, params: RobotParams, name: str = "robot") -> RobotModel:
     plant.WeldFrames(plant.world_frame(), base.body_frame(),
                      RigidTransform(base_transform(params)))
     bodies, joints, actuators = [base], [], []
-    for jp, lp in zip(params.joints, params.links, strict=True):
+    for i, (jp, lp) in enumerate(zip(params.joints, params.links, strict=True), start=1):
         body = plant.AddRigidBody(lp.name, instance, _spatial_inertia(lp.mass, lp.com, lp.inertia))
         parent = bodies[-1]
         on_parent = plant.AddFrame(
@@ -107,6 +113,11 @@ def add_robot(plant, params: RobotParams, name: str = "robot") -> RobotModel:
         on_child = plant.AddFrame(
             FixedOffsetFrame(f"{jp.name}_child", body.body_frame(), X_child_body.inverse())
         )
+        bodies.append(body)
+        if i in locked:
+            X_locked = RigidTransform(RotationMatrix.MakeZRotation(jp.sign * locked[i]))
+            plant.AddJoint(WeldJoint(f"{jp.name}_locked", on_parent, on_child, X_locked))
+            continue
         joint = plant.AddJoint(
             RevoluteJoint(jp.name, on_parent, on_child, np.array([0.0, 0.0, jp.sign]))
         )
@@ -115,7 +126,6 @@ def add_robot(plant, params: RobotParams, name: str = "robot") -> RobotModel:
         actuator = plant.AddJointActuator(f"{jp.name}_drive", joint, jp.torque_limit)
         actuator.set_default_gear_ratio(jp.gear_ratio)
         actuator.set_default_rotor_inertia(jp.rotor_inertia)
-        bodies.append(body)
         joints.append(joint)
         actuators.append(actuator)
 
