@@ -43,23 +43,16 @@ def _bare_plant_seconds(params, time_step, duration):
 
 def benchmark_square(repeat):
     from cornerlab.diagrams.simulate import simulate_station
-    from cornerlab.diagrams.square import (
-        SquareStudyConfig,
-        build_square_station,
-        load_models,
-        plan_abb_reference,
-    )
+    from cornerlab.diagrams.square import SquareStudyConfig, build_abb_square
     from cornerlab.diagrams.station import initial_robot_state
 
     config = SquareStudyConfig()
-    robot, belief = load_models(config)
-    reference = plan_abb_reference(belief, config)
     full, bare = [], []
     for _ in range(repeat):
-        station = build_square_station(robot, reference, config)
+        robot, _, reference, station = build_abb_square(config)
         result = simulate_station(
-            station, lambda st, c: initial_robot_state(st, c, reference.q[0],
-                                                       reference.tau_ff[0]),
+            station, lambda st, c, ref=reference: initial_robot_state(st, c, ref.q[0],
+                                                                      ref.tau_ff[0]),
             reference.duration, progress=False)
         full.append(result.wall_seconds)
         bare.append(_bare_plant_seconds(robot, config.station.plant_time_step,

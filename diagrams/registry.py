@@ -8,16 +8,9 @@ from cornerlab.runs.atomic import write_text_atomic
 
 
 def _square_abb():
-    from cornerlab.diagrams.square import (
-        SquareStudyConfig,
-        build_square_station,
-        load_models,
-        plan_abb_reference,
-    )
+    from cornerlab.diagrams.square import SquareStudyConfig, build_abb_square
 
-    config = SquareStudyConfig()
-    robot, belief = load_models(config)
-    return build_square_station(robot, plan_abb_reference(belief, config), config).diagram
+    return build_abb_square(SquareStudyConfig())[3].diagram
 
 
 def _robot_view():

@@ -75,13 +75,18 @@ def build_square_station(robot, reference, config: SquareStudyConfig):
     return build_station(robot, factory, config.station, name="square_abb")
 
 
+def build_abb_square(config: SquareStudyConfig):
+    """(robot, belief, reference, station): the ABB square ready to simulate."""
+    robot, belief = load_models(config)
+    reference = plan_abb_reference(belief, config)
+    return robot, belief, reference, build_square_station(robot, reference, config)
+
+
 def simulate_square(config: SquareStudyConfig, progress=True):
     from cornerlab.diagrams.simulate import simulate_station
     from cornerlab.diagrams.station import initial_robot_state
 
-    robot, belief = load_models(config)
-    reference = plan_abb_reference(belief, config)
-    station = build_square_station(robot, reference, config)
+    robot, belief, reference, station = build_abb_square(config)
 
     def setup(st, context):
         initial_robot_state(st, context, reference.q[0], reference.tau_ff[0])

@@ -9,13 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from cornerlab.diagrams.simulate import simulate_station
-from cornerlab.diagrams.square import (
-    SquareStudyConfig,
-    build_square_station,
-    load_models,
-    plan_abb_reference,
-)
-from cornerlab.diagrams.station import initial_robot_state
+from cornerlab.diagrams.square import SquareStudyConfig, load_models, plan_abb_reference
+from cornerlab.diagrams.station import build_station, initial_robot_state, player_factory
 from cornerlab.plots.figures import new_figure, save_figure
 
 
@@ -23,7 +18,9 @@ def main(out_dir: Path) -> Path:
     config = SquareStudyConfig()
     robot, belief = load_models(config)  # the robot and the controllers' belief
     reference = plan_abb_reference(belief, config)  # MoveL references + feedforward
-    station = build_square_station(robot, reference, config)  # the Drake diagram
+    station = build_station(  # the Drake diagram: plant, axis computer, camera, loggers
+        robot, player_factory(reference.period, reference.q, reference.qd, reference.tau_ff),
+        config.station, name="square_abb")
     result = simulate_station(
         station,
         lambda st, context: initial_robot_state(st, context, reference.q[0], reference.tau_ff[0]),

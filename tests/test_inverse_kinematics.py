@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from robot_variants import variant_robot as shared_variant_robot
 
 from cornerlab.kinematics.forward import dh_frames, forward_points
 from cornerlab.kinematics.inverse import (
@@ -16,17 +17,7 @@ from cornerlab.models.robot_params import default_robot
 
 
 def variant_robot():
-    """Other lengths, reversed joints 2 and 5, encoder zero errors (as in the forward test)."""
-    p = default_robot()
-    p.name = "variant"
-    for i, (d, a) in enumerate([(0.5, 0.17), (0.0, 0.5), (0.0, 0.0), (0.63, 0.0), (0.0, 0.0),
-                                 (0.08, 0.0)]):
-        p.joints[i].d, p.joints[i].a = d, a
-    p.joints[1].sign = -1.0
-    p.joints[4].sign = -1.0
-    for i, z in enumerate([0.01, -0.02, 0.015, 0.03, -0.01, 0.02]):
-        p.joints[i].zero_offset = z
-    return p
+    return shared_variant_robot(tool_offset=False)
 
 TOL = 1e-9  # m for positions, dimensionless for rotation entries (brief: round trip 1e-9)
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from robot_variants import variant_robot as shared_variant_robot
 
 from cornerlab.kinematics.forward import dh_frames, forward_points, plant_points
 from cornerlab.models.robot_params import default_robot
@@ -11,18 +12,7 @@ TOL = 1e-12  # m (positions) and dimensionless (rotation entries): rounding only
 
 
 def variant_robot():
-    """Other lengths, reversed joints, encoder zero errors, a tool offset: every DH input used."""
-    p = default_robot()
-    p.name = "variant"
-    for i, (d, a) in enumerate([(0.5, 0.17), (0.0, 0.5), (0.0, 0.0), (0.63, 0.0), (0.0, 0.0),
-                                 (0.08, 0.0)]):
-        p.joints[i].d, p.joints[i].a = d, a
-    p.joints[1].sign = -1.0
-    p.joints[4].sign = -1.0
-    for i, z in enumerate([0.01, -0.02, 0.015, 0.03, -0.01, 0.02]):
-        p.joints[i].zero_offset = z
-    p.tool.tracked_point = [0.01, -0.02, 0.07]
-    return p
+    return shared_variant_robot(tool_offset=True)
 
 
 def random_configs(params, n, seed):
