@@ -58,11 +58,13 @@ def replay_run(run, model, *, progress=False, station_config=None):
     k = settings.oversampling
     if k > 1:
         q_ref, qd_ref, tau_ff = (_upsample(x, k) for x in (q_ref, qd_ref, tau_ff))
+        # Gains are held, not interpolated, between the log's samples.
+        scheduled = {g: np.repeat(v, k, axis=0)[:len(q_ref)] for g, v in scheduled.items()}
 
     def reference_factory(builder):
-        player = make_reference_player(period, q_ref, qd_ref, tau_ff, name="replay")
-        if scheduled:
-            raise ValueError("replay of runs with per-sample gain columns is not supported yet")
+        # Gains scheduled while running (an orbital-controller run) are played too.
+        player = make_reference_player(period, q_ref, qd_ref, tau_ff, name="replay",
+                                       gains=scheduled)
         return builder.AddNamedSystem("replay", player)
 
     station = build_station(model, reference_factory, config, name="replay")
