@@ -136,16 +136,23 @@ def _interval_mean(x):
     return 0.5 * (x + np.vstack([x[1:], x[-1:]]))
 
 
-def dynamics_residual(signals, belief, computation_delay, dynamics=None):
-    """Applied torque minus the belief's M qdd + C qd + G + friction - static torques."""
+def rigid_body_torques(dynamics, sig):
+    """The belief's M qdd + C qd + G on the measured motion, per sample (N, n)."""
+    return np.array([dynamics.inverse_dynamics(q, v, a)
+                     for q, v, a in zip(sig.q, sig.qd, sig.qdd, strict=True)])
+
+
+def dynamics_residual(signals, belief, computation_delay, dynamics=None, rigid=None):
+    """Applied torque minus the belief's M qdd + C qd + G + friction - static torques.
+
+    rigid: the per-signal rigid_body_torques when the caller already has them."""
     from cornerlab.kinematics.dynamics import RobotDynamics
     from cornerlab.models.robot_plant import make_robot_plant
 
     dynamics = dynamics or RobotDynamics(make_robot_plant(belief))
+    rigid = rigid or [rigid_body_torques(dynamics, sig) for sig in signals]
     out = []
-    for sig in signals:
-        model = np.array([dynamics.inverse_dynamics(q, v, a)
-                          for q, v, a in zip(sig.q, sig.qd, sig.qdd, strict=True)])
+    for sig, model in zip(signals, rigid, strict=True):
         model = model + belief_friction(belief, sig.qd) - belief_static_torque(belief, sig.q)
         out.append(applied_torque(sig, computation_delay) - _interval_mean(model))
     return np.vstack(out)
@@ -160,12 +167,12 @@ def belief_friction(belief, v):
 
 
 def belief_static_torque(belief, q):
-    out = np.zeros_like(q)
-    for st in getattr(belief, "effects", None) and belief.effects.static_torques or []:
-        j = st.joint - 1
-        out[:, j] += st.sin_amplitude * np.sin(q[:, j]) + st.cos_amplitude * np.cos(q[:, j]) \
-            + st.offset
-    return out
+    """The belief's static torques (systems/static_torque.py) at every sample of q (N, n)."""
+    from cornerlab.systems.static_torque import static_torque
+
+    if not belief.effects.static_torques:
+        return np.zeros_like(q)
+    return np.array([static_torque(belief.effects.static_torques, x, q.shape[1]) for x in q])
 
 
 def friction_regressors(belief, v, joint):
@@ -328,7 +335,8 @@ def build_dynamics_channel(signals, belief, axis_config):
     rigid = _link_side_belief(belief)
     # -- dynamics --------------------------------------------------------------------
     dynamics = RobotDynamics(make_robot_plant(rigid))
-    r = dynamics_residual(signals, rigid, d, dynamics)
+    nominal_torques = [rigid_body_torques(dynamics, sig) for sig in signals]
+    r = dynamics_residual(signals, rigid, d, dynamics, nominal_torques)
     white, fit, scale, scales = _whiten(r, fit_rows, absolute_floor=ABSOLUTE_FLOOR["dynamics"])
     chan = Channel("dynamics", white, fit, scale, "N m")
     cands = []
@@ -352,15 +360,13 @@ def build_dynamics_channel(signals, belief, axis_config):
                                ["sin_amplitude", "cos_amplitude"],
                                X=(_interval_mean_rows(Xs) / scales[None, :, None]).reshape(-1, 2),
                                apply=_apply_static(j), describe=_describe_static))
+    # Inverse dynamics is linear in the tool's mass at a fixed centre of mass: the
+    # torque of one more kilogram is the difference to a 1 kg heavier tool.
     heavier = rigid.copy()
-    tool = heavier.tool
-    total = tool.mass + 1.0
-    tool.com = list(np.asarray(tool.com) * tool.mass / total + np.asarray(tool.com) / total)
-    tool.mass = total
+    heavier.tool.mass += 1.0
     dyn_heavy = RobotDynamics(make_robot_plant(heavier))
-    per_kg = np.vstack([_interval_mean(np.array([
-        dyn_heavy.inverse_dynamics(a, b, c) - dynamics.inverse_dynamics(a, b, c)
-        for a, b, c in zip(s.q, s.qd, s.qdd, strict=True)])) for s in signals])
+    per_kg = np.vstack([_interval_mean(rigid_body_torques(dyn_heavy, s) - nominal)
+                        for s, nominal in zip(signals, nominal_torques, strict=True)])
     cands.append(Candidate("payload", None, "dynamics", ["mass_delta"],
                            X=(per_kg / scales).ravel()[:, None], apply=_apply_payload,
                            describe=_describe_named(["mass_delta"])))
