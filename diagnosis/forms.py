@@ -36,10 +36,10 @@ TOOL_POINT_NAMES = ["tx_delta", "ty_delta", "tz_delta"]
 # tool point offset
 # ---------------------------------------------------------------------------------------
 def _tool_point_signatures(ctx: CameraContext):
-    from cornerlab.kinematics.forward import dh_frames
+    from cornerlab.kinematics.forward import dh_frames_batch
 
     # p_tool = p_flange + R_flange t: d p_tool / d t = R_flange at each camera sample.
-    R = np.array([dh_frames(ctx.belief, q)[-1][:3, :3] for q in ctx.q])
+    R = np.array(dh_frames_batch(ctx.belief, ctx.q)[-1][:, :3, :3])
     return [Signature(None, list(TOOL_POINT_NAMES), R, _apply_tool_point,
                       lambda p: {n: float(v) for n, v in zip(TOOL_POINT_NAMES, p,
                                                               strict=True)})]

@@ -162,10 +162,10 @@ def estimate_clock_offset(t, q, cam_t, xyz, belief, period):
     kinematic errors (a joint offset also leaves a velocity-correlated residual), so the
     camera channel fits it jointly with the effects (diagnosis/channels.py).
     """
-    from cornerlab.kinematics.forward import forward_points
+    from cornerlab.kinematics.forward import tool_points_batch
     from cornerlab.runs.validation import estimate_camera_clock_offset
 
-    tool = np.array([forward_points(belief, x)["tool"] for x in q])
+    tool = tool_points_batch(belief, q)
     try:
         offset, score = estimate_camera_clock_offset(t, tool, cam_t, xyz)
     except ValueError:

@@ -13,36 +13,17 @@ All positions in the robot base frame, m; angles rad. Vectorized over samples.
 
 import numpy as np
 
-
-def _dh_batch(theta, d, a, alpha):
-    """Eq 3.3 for an array of theta: (N, 4, 4)."""
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    A = np.zeros(theta.shape + (4, 4))
-    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
-    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
-    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
-    A[..., 3, 3] = 1.0
-    return A
+from cornerlab.kinematics.forward import dh_frames_batch, tool_points_batch
 
 
 def dh_chain(params, Q):
-    """Frames T_0^0..T_0^n for joint vectors Q (N, n): list of (N, 4, 4)."""
-    Q = np.atleast_2d(np.asarray(Q, float))
-    if Q.shape[1] != params.num_joints:
-        raise ValueError(f"joint array has {Q.shape[1]} columns, the robot {params.num_joints}")
-    frames = [np.broadcast_to(np.eye(4), (len(Q), 4, 4))]
-    for k, jp in enumerate(params.joints):
-        theta = jp.sign * Q[:, k] + jp.theta_offset + jp.zero_offset
-        frames.append(frames[-1] @ _dh_batch(theta, jp.d, jp.a, jp.alpha))
-    return frames
+    """Frames T_0^0..T_0^n for joint vectors Q (N, n): list of (N, 4, 4), base frame."""
+    return dh_frames_batch(params, Q, in_world=False)
 
 
 def tool_points(params, Q) -> np.ndarray:
-    """The tracked tool point (N, 3) for joint vectors Q (N, n)."""
-    flange = dh_chain(params, Q)[-1]
-    tip = np.asarray(params.tool.tracked_point, float)
-    return np.einsum("nij,j->ni", flange[:, :3, :3], tip) + flange[:, :3, 3]
+    """The tracked tool point (N, 3) for joint vectors Q (N, n), base frame."""
+    return tool_points_batch(params, Q, in_world=False)
 
 
 def joint_angle_from_camera(params, joint, q_encoder, camera_xyz) -> np.ndarray:

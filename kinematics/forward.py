@@ -34,6 +34,43 @@ def dh_frames(params: RobotParams, q) -> list[np.ndarray]:
     return frames
 
 
+def dh_transforms(theta, d: float, a: float, alpha: float) -> np.ndarray:
+    """Eq 3.3 for an array of theta: (N, 4, 4) (``dh_transform`` per element)."""
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    A = np.zeros(np.shape(theta) + (4, 4))
+    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
+    A[..., 3, 3] = 1.0
+    return A
+
+
+def dh_frames_batch(params: RobotParams, Q, *, in_world: bool = True) -> list[np.ndarray]:
+    """``dh_frames`` for joint vectors Q (N, n) at once: a list of n + 1 arrays (N, 4, 4).
+
+    in_world=False leaves out the base pose (frames relative to DH frame 0). The diagnosis
+    evaluates the chain at every camera sample, many times: one numpy product per joint
+    instead of one Python loop per sample."""
+    Q = np.atleast_2d(np.asarray(Q, float))
+    if Q.shape[1] != params.num_joints:
+        raise ValueError(f"joint array has {Q.shape[1]} columns, the robot "
+                         f"{params.num_joints}")
+    X0 = base_transform(params) if in_world else np.eye(4)
+    frames = [np.broadcast_to(X0, (len(Q), 4, 4))]
+    for k, jp in enumerate(params.joints):
+        theta = jp.sign * Q[:, k] + jp.theta_offset + jp.zero_offset
+        frames.append(frames[-1] @ dh_transforms(theta, jp.d, jp.a, jp.alpha))
+    return frames
+
+
+def tool_points_batch(params: RobotParams, Q, *, in_world: bool = True) -> np.ndarray:
+    """The tracked tool point (N, 3) of ``forward_points`` for joint vectors Q (N, n)."""
+    flange = dh_frames_batch(params, Q, in_world=in_world)[-1]
+    tip = np.asarray(params.tool.tracked_point, float)
+    return np.einsum("nij,j->ni", flange[:, :3, :3], tip) + flange[:, :3, 3]
+
+
 def _points_from_poses(X_flange: np.ndarray, p_wc: np.ndarray, params: RobotParams) -> dict:
     tool = X_flange[:3, :3] @ np.asarray(params.tool.tracked_point, float) + X_flange[:3, 3]
     return {"flange": X_flange[:3, 3].copy(), "wrist_center": np.array(p_wc, float), "tool": tool}

@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 from robot_variants import variant_robot as shared_variant_robot
 
-from cornerlab.kinematics.forward import dh_frames, forward_points, plant_points
+from cornerlab.kinematics.forward import (
+    dh_frames,
+    dh_frames_batch,
+    forward_points,
+    plant_points,
+    tool_points_batch,
+)
 from cornerlab.models.robot_params import default_robot
 from cornerlab.models.robot_plant import make_robot_plant
 
@@ -20,6 +26,29 @@ def random_configs(params, n, seed):
     lo = np.array([j.position_limits[0] for j in params.joints])
     hi = np.array([j.position_limits[1] for j in params.joints])
     return rng.uniform(lo, hi, size=(n, params.num_joints))
+
+
+def test_batched_chain_equals_the_plant_with_a_placed_base():
+    """The batched DH chain (the diagnosis' forward kinematics at every camera sample)
+    against the MultibodyPlant, an independent implementation, with the base placed off
+    the world origin and turned (the lab model's registration): 1e-12 m."""
+    params = variant_robot()
+    params.base_xyz = [0.3, -0.2, 0.1]
+    params.base_rpy = [0.02, -0.05, 0.7]
+    model = make_robot_plant(params)
+    context = model.plant.CreateDefaultContext()
+    Q = random_configs(params, 60, seed=11)
+    frames = dh_frames_batch(params, Q)
+    tools = tool_points_batch(params, Q)
+    for k, q in enumerate(Q):
+        plant = plant_points(model, q, context)
+        np.testing.assert_allclose(tools[k], plant["tool"], atol=TOL, rtol=0)
+        X_flange = model.bodies[-1].body_frame().CalcPoseInWorld(context).GetAsMatrix4()
+        np.testing.assert_allclose(frames[-1][k], X_flange, atol=TOL, rtol=0)
+    # Without the base: the same chain relative to DH frame 0.
+    X0 = dh_frames_batch(params, Q[:1])[0][0]
+    local = tool_points_batch(params, Q, in_world=False)
+    np.testing.assert_allclose(local @ X0[:3, :3].T + X0[:3, 3], tools, atol=TOL, rtol=0)
 
 
 @pytest.mark.parametrize("make_params", [default_robot, variant_robot])

@@ -8,20 +8,19 @@ from cornerlab.diagnosis.channels.whitening import candidates, make_channel, sta
 
 
 def tool_points(params, q):
-    from cornerlab.kinematics.forward import forward_points
+    from cornerlab.kinematics.forward import tool_points_batch
 
-    return np.array([forward_points(params, x)["tool"] for x in q])
+    return tool_points_batch(params, q)
 
 
 def tool_jacobian(params, q, h=1e-7):
     """d p_tool / d q by central differences of the closed-form FK (error ~h^2 = 1e-14)."""
-    n = q.shape[1]
-    cols = []
-    for j in range(n):
-        dq = np.zeros(n)
-        dq[j] = h
-        cols.append((tool_points(params, q + dq) - tool_points(params, q - dq)) / (2 * h))
-    return np.stack(cols, axis=-1)  # (M, 3, n)
+    m, n = q.shape
+    # All 2n shifted joint arrays through one batched chain.
+    shifts = np.concatenate([np.eye(n) * h, -np.eye(n) * h])  # (2n, n)
+    p = tool_points(params, (q[None, :, :] + shifts[:, None, :]).reshape(-1, n))
+    p = p.reshape(2 * n, m, 3)
+    return np.stack([(p[j] - p[n + j]) / (2 * h) for j in range(n)], axis=-1)  # (M, 3, n)
 
 
 def apply_registration(params, p):
