@@ -53,7 +53,9 @@ All are linear in alpha except the acceleration limits (analytic gradients).
 
 Decision variables: IPOPT works on the Bernstein coefficients of h (``bernstein_basis``,
 alpha = T beta), which are O(1) and well conditioned where the monomial alphas span 12
-orders of magnitude; the file stores the alphas. Where the dense check finds a speed or
+orders of magnitude; the file stores the alphas. IPOPT's quasi-Newton Hessian is BFGS, and
+SR1 for a start BFGS has not solved in `bfgs_iterations` (the acceleration rows make the
+Lagrangian's curvature indefinite). Where the dense check finds a speed or
 acceleration limit exceeded between constraint-grid points, that theta is added to the
 grid and IPOPT resumes (``solve_side``).
 

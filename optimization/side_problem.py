@@ -46,7 +46,10 @@ class OptimizeConfig:
     # (1.45, 0.34, 1.08 rad/s^2 on joints 1-3), rounded up; wrist joints are held.
     joint_acceleration_limits: list[float] = dc.field(
         default_factory=lambda: [1.5, 1.5, 1.5, 3.0, 3.0, 3.0])
-    max_iterations: int = 300  # side 4 needs up to ~500 from some starts (reported)
+    max_iterations: int = 300  # IPOPT iterations per solve, both quasi-Newton phases
+    # IPOPT iterations with BFGS; a start not converged by then resumes with SR1 for the
+    # rest of max_iterations (side_solve; 0: SR1 throughout)
+    bfgs_iterations: int = 150
     tolerance: float = 1e-7  # IPOPT tol on the scaled problem
     distinct_tolerance: float = 2e-4  # m/s: two minima differ if their h differ by more
     peak_speed_guess: float = 0.05  # m/s, the single-start (thesis-like) initial guess

@@ -115,7 +115,12 @@ def _solve_once(problem: SideProblem, guess, points, initial_cost) -> dict:
         ExtractValue,
         InitializeAutoDiff,
     )
-    from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
+    from pydrake.solvers import (
+        IpoptSolver,
+        MathematicalProgram,
+        SolutionResult,
+        SolverOptions,
+    )
 
     solver = IpoptSolver()
     if not solver.available():
@@ -172,13 +177,28 @@ def _solve_once(problem: SideProblem, guess, points, initial_cost) -> dict:
             return InitializeAutoDiff(v / qdd, jac).ravel()
 
         prog.AddConstraint(acceleration, -bound, bound, beta)
-    options = SolverOptions()
-    for key, value in (("tol", config.tolerance), ("max_iter", config.max_iterations),
-                       ("bound_relax_factor", 0.0), ("print_level", 0),
-                       ("acceptable_tol", 1e-5)):
-        options.SetOption(solver.solver_id(), key, value)
+    def options(update: str, iterations: int):
+        options = SolverOptions()
+        for key, value in (("tol", config.tolerance), ("max_iter", iterations),
+                           ("bound_relax_factor", 0.0), ("print_level", 0),
+                           ("acceptable_tol", 1e-5), ("limited_memory_update_type", update)):
+            options.SetOption(solver.solver_id(), key, value)
+        return options
+
+    # IPOPT's limited-memory BFGS (Drake's default) cannot represent the indefinite
+    # curvature the quadratic acceleration rows add to the Lagrangian: with them it crawled
+    # to the 300-iteration limit from 12 of the 32 default starts (every start of side 4),
+    # without them side 4 converges in 49 evaluations. A start not converged after
+    # `bfgs_iterations` resumes from where it stopped with SR1, which can represent it (all
+    # of side 4 then converge, to a cost 4.5 % below BFGS's best); starts BFGS solves keep
+    # its path.
+    bfgs = min(config.bfgs_iterations, config.max_iterations)
     t0 = time.perf_counter()
-    result = solver.Solve(prog, np.linalg.solve(T, guess), options)
+    result = solver.Solve(prog, np.linalg.solve(T, guess), options("bfgs", bfgs))
+    if (result.get_solution_result() == SolutionResult.kIterationLimit
+            and config.max_iterations > bfgs):
+        result = solver.Solve(prog, result.GetSolution(beta),
+                              options("sr1", config.max_iterations - bfgs))
     wall = time.perf_counter() - t0
     alphas = T @ result.GetSolution(beta)
     alphas[0] = np.clip(alphas[0], lo0, hi0)

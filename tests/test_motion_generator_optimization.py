@@ -139,6 +139,28 @@ def test_one_side_optimum_meets_every_constraint_densely_and_beats_the_guess(par
     assert result["cost"] < 0.95 * result["initial_cost"]
 
 
+def test_bfgs_stopped_and_resumed_with_sr1_reaches_the_sr1_minimum(params):
+    """Side 4 from the thesis-like bell, where BFGS crawls (the acceleration rows): BFGS
+    alone is not converged in 60 iterations; 20 BFGS iterations resumed with SR1 converge
+    to the minimum SR1 reaches from the start (cost within 1e-6 relative, h within 1e-6
+    m/s), and meet every constraint densely."""
+    import dataclasses as dc
+
+    def solve(bfgs_iterations):
+        config = dc.replace(FAST, max_iterations=60, bfgs_iterations=bfgs_iterations)
+        problem = build_side_problem(params, config, 3)
+        return solve_side(problem, initial_guesses(config, 1)[0])
+
+    bfgs, switched, sr1 = solve(60), solve(20), solve(0)
+    assert not bfgs["converged"] and switched["converged"] and sr1["converged"]
+    assert switched["cost"] == pytest.approx(sr1["cost"], rel=1e-6)
+    assert switched["cost"] < bfgs["cost"]
+    theta = np.linspace(0.0, FAST.side, 1001)
+    h = [np.polynomial.polynomial.polyval(theta, r["alphas"]) for r in (switched, sr1)]
+    np.testing.assert_allclose(h[0], h[1], atol=1e-6)
+    assert check_constraints(params, FAST, 3, switched["alphas"]) == []
+
+
 def test_path_measure_gradient_is_exact_and_thesis_as_posed_drops_the_acceleration_limit(
         params):
     """The cost per unit path (the thesis' printed cost is missing): its gradient is exact
