@@ -18,8 +18,11 @@ Uncertainty: the Gauss-Newton covariance of the fit, (J^T J)^-1 times the reduce
 chi-square, inflated by (1 + rho) / (1 - rho) for the residual's lag-one correlation
 rho (a replay residual is not white: fewer independent samples than rows).
 
-Speed: only the first `window_seconds` of each run are replayed, and finite-difference
-replays are few (one per parameter per iteration, `max_iterations`).
+Speed: only the first `window_seconds` of each run are replayed; the Jacobian is taken
+by forward differences (one replay per parameter) at the linear fit and kept for a
+round of iterations (the chord method: one replay per iteration, `max_iterations`),
+then taken again where that round ended for a second, shorter round and the
+uncertainty.
 
 Steps: the replayed encoders are quantized (2^17 counts per motor turn), so at a
 parameter change of 0.1 % the replay barely moves and a finite difference there is
@@ -39,7 +42,8 @@ ABSOLUTE_FLOOR = {"encoder": 1e-8, "torque": 1e-3, "camera": 1e-6, "link": 1e-8}
 @dc.dataclass
 class RefineConfig:
     window_seconds: float = 6.0  # replayed part of each run (its start)
-    max_iterations: int = 6
+    max_iterations: int = 8  # replays after the Jacobian's
+    jacobian_rounds: int = 2  # chord rounds, each from a Jacobian taken where it starts
     diff_step: float = 0.05  # relative to each parameter's scale
 
 
@@ -180,9 +184,19 @@ def refine_causes(runs, signals, belief, kept, linear_residuals, *, config=None,
     eps = 1e-9 * np.maximum(1.0, np.abs(z0))
     z0 = np.where(np.isfinite(lo_z), np.maximum(z0, lo_z + eps), z0)
     z0 = np.where(np.isfinite(hi_z), np.minimum(z0, hi_z - eps), z0)
-    sol = least_squares(fun, z0, bounds=(lo_z, hi_z), diff_step=config.diff_step,
-                        max_nfev=config.max_iterations * (len(z0) + 1), method="trf",
-                        x_scale=1.0)
+    # Two chord rounds: the Jacobian taken at the linear fit, then again where the first
+    # round ended (the linear fit can be far: friction +100 % came out +175 %), so the
+    # second round's steps and the uncertainty use the Jacobian at the answer.
+    z, fz = z0, f0
+    budgets = (config.max_iterations, config.max_iterations // 2)[:config.jacobian_rounds]
+    for budget in budgets:
+        jacobian = _chord_jacobian(fun, z, fz, lo_z, hi_z, config.diff_step)
+        sol = least_squares(fun, z, jac=jacobian, bounds=(lo_z, hi_z), max_nfev=budget,
+                            method="trf", x_scale=1.0)
+        if np.array_equal(sol.x, z):
+            break  # no step taken: the Jacobian there is the one just used
+        z = np.clip(sol.x, lo_z + eps, hi_z - eps)
+        fz = sol.fun if np.array_equal(z, sol.x) else fun(z)
     if bar is not None:
         bar.close()
     theta = sol.x * scale
@@ -203,6 +217,29 @@ def refine_causes(runs, signals, belief, kept, linear_residuals, *, config=None,
         offset += m
     return Refined(refined, linear, _model(belief, kept, theta, sizes), count["replays"],
                    cost0, float(r @ r), channels, bool(sol.success), str(sol.message))
+
+
+def _chord_jacobian(fun, z0, f0, lo, hi, step):
+    """The replay residual's Jacobian by forward differences at the start, kept for every
+    iteration (the chord method): n replays once instead of n per iteration. The replay
+    responds almost linearly to the causes' parameters over a refinement's steps (the
+    linear fit is already close), and a replay costs most of a second."""
+    cache = {}
+
+    def jac(z):
+        if "J" not in cache:
+            columns = []
+            for i in range(len(z0)):
+                h = step * max(1.0, abs(z0[i]))
+                if z0[i] + h > hi[i]:
+                    h = -h  # step inward at an upper bound
+                z = z0.copy()
+                z[i] += h
+                columns.append((fun(z) - f0) / h)
+            cache["J"] = np.column_stack(columns)
+        return cache["J"]
+
+    return jac
 
 
 def _model(belief, kept, theta, sizes):
@@ -260,6 +297,7 @@ def rescue_rejected(runs, signals, belief, verified, nominal_res, replay_all,
     from cornerlab.diagnosis.diagnose import ReplayStopped
     from cornerlab.diagnosis.verification import verify_by_replay
 
+    rescue_config = dc.replace(config or RefineConfig(), jacobian_rounds=1)
     candidates = sorted((f for f, reason in verified.dropped
                          if reason.startswith("rejected by replay: gains")
                          and 0 < len(f.params) <= MAX_RESCUE_PARAMS),
@@ -268,8 +306,10 @@ def rescue_rejected(runs, signals, belief, verified, nominal_res, replay_all,
         if any(k.candidate.key == f.candidate.key for k in verified.kept):
             continue
         try:
+            # One chord round: enough to tell whether the cause passes the replay (the
+            # causes finally named are refined again, in two rounds).
             refined = refine_causes(runs, signals, belief, verified.kept + [f],
-                                    verified.residuals, config=config)
+                                    verified.residuals, config=rescue_config)
             again = verify_by_replay(runs, signals, belief, refined.kept, nominal_res,
                                      replay_all, verification)
         except ReplayStopped:
