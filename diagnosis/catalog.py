@@ -38,7 +38,6 @@ import numpy as np
 
 from cornerlab.models.effects import StaticTorqueParams, TransmissionParams
 
-BACKLASH_GEAR_STIFFNESS = 5e5  # N m/rad: the lab twin's stiff gear behind a dead zone
 INF = np.inf
 
 
@@ -209,6 +208,20 @@ class DynamicsContext:
     v: np.ndarray
     signals: list
     nominal_torques: list  # per signal: belief M qdd + C qd + G
+    _regressor: tuple | None = dc.field(default=None, repr=False)
+
+    def inertial_regressor(self):
+        """(InertialRegressor of the belief, its stack over the signals' samples
+        (N, n, 10 bodies)); identification/inertial/regressor.py. Computed once: the
+        payload and the inertial forms both read it (one autodiff inverse dynamics per
+        sample)."""
+        if self._regressor is None:
+            from cornerlab.identification.inertial.regressor import InertialRegressor
+
+            reg = InertialRegressor(self.belief)
+            self._regressor = (reg, np.concatenate([reg.stack(s.q, s.qd, s.qdd)
+                                                    for s in self.signals], axis=0))
+        return self._regressor
 
 
 @dc.dataclass
@@ -404,12 +417,9 @@ def _payload_signatures(ctx: DynamicsContext):
     columns (m, hx, hy, hz; identification/inertial/regressor.py). Inverse dynamics is
     linear in them; the payload's own inertia about the flange, m |c|^2, is second order
     (refined by the replay, diagnosis/refinement.py)."""
-    from cornerlab.identification.inertial.regressor import InertialRegressor
-
-    reg = InertialRegressor(ctx.belief)
+    reg, W = ctx.inertial_regressor()
     k = len(reg.bodies) - 1  # the tool body, or the last link (both in the flange frame)
-    W = np.concatenate([reg.stack(s.q, s.qd, s.qdd)[:, :, 10 * k:10 * k + 4]
-                        for s in ctx.signals], axis=0)
+    W = W[:, :, 10 * k:10 * k + 4]
     tool = ctx.belief.tool
     names = ["mass_delta", "hx_delta", "hy_delta", "hz_delta"]
     return [Signature(None, names, _interval_mean(W), _apply_payload, _describe_payload,
@@ -759,16 +769,22 @@ def _backlash_link(ctx: LinkContext):
 def _apply_backlash(joint):
     def apply(model, p):
         tr = _transmission(model, joint)
+        # A dead zone on a joint the model holds rigid sits on the stiffest gear the
+        # replay takes: the drivetrain's default 1e5 N m/rad would add ~1 mrad of elastic
+        # deflection at axis 1's torques that the form does not name (a 3 mrad gap was
+        # replayed as 2.8 mrad).
+        if tr.stiffness <= 0:
+            tr.stiffest = True
         tr.backlash = max(0.0, tr.backlash + float(p[0]))
 
     return apply
 
 
 def _hide_backlash(robot, hidden, axis_config):
-    # A stiff gear with a gap: 5e5 N m/rad leaves ~0.04 mrad of elastic deflection
-    # at axis 1's torques, a tenth of the smallest gap drawn.
+    # A gap on the stiffest gear the step allows (~4e5 N m/rad on the IRB 1600's axis 1,
+    # ~0.05 mrad of elastic deflection at its torques: a tenth of the smallest gap drawn).
     robot.effects.transmissions.append(TransmissionParams(
-        joint=hidden.joint, backlash=hidden.magnitude, stiffness=BACKLASH_GEAR_STIFFNESS))
+        joint=hidden.joint, backlash=hidden.magnitude, stiffest=True))
 
 
 register(Entry(
@@ -825,11 +841,12 @@ def _describe_compliance(p):
 def _apply_elasticity(joint):
     def apply(model, p):
         tr = _transmission(model, joint)
-        current = 1.0 / tr.stiffness if tr.stiffness > 0 else 0.0
+        # A dead zone's stiffest gear counts as rigid: the compliance is the fit's.
+        current = 1.0 / tr.stiffness if tr.stiffness > 0 and not tr.stiffest else 0.0
         c = current + float(p[0])
         if c <= 0:
             raise ValueError(f"joint {joint}: fitted compliance {c:.3g} rad/(N m) is not > 0")
-        tr.stiffness = 1.0 / c
+        tr.stiffness, tr.stiffest = 1.0 / c, False
 
     return apply
 

@@ -9,7 +9,6 @@ import json
 from pathlib import Path
 
 from cornerlab.diagnosis.catalog import (  # noqa: F401  (the lab twin's API)
-    BACKLASH_GEAR_STIFFNESS,
     HiddenEffect,
     apply_hidden_effect,
     draw_effect,

@@ -16,13 +16,16 @@ class TransmissionParams:
 
     The encoder sees the motor; the link follows through a spring and damper whose
     dead zone is the backlash. stiffness 0 with backlash > 0 means a stiff gear (the
-    drivetrain's default stiffness) with only the dead zone.
+    drivetrain's default stiffness) with only the dead zone; stiffest means a dead zone
+    on a gear as stiff as the simulation's step allows (systems/drivetrain.py): a gap in
+    a joint otherwise rigid, with as little elastic deflection as can be simulated.
     """
 
     joint: int = 1  # 1-based
     stiffness: float = 0.0  # N m/rad, joint side
     damping: float = 0.0  # N m s/rad, joint side
     backlash: float = 0.0  # rad, total width of the dead zone
+    stiffest: bool = False  # the stiffest gear the step allows (stiffness must be 0)
 
 
 @dc.dataclass

@@ -40,6 +40,11 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 # joint 3's link side when joints 1-3 all have gears, 0.36 when only joint 3 has one;
 # resolve_transmissions). 1.5e5 would exceed the limit on joint 3 in the first case.
 DEFAULT_STIFFNESS = 1.0e5  # N m/rad, joint side
+# A `stiffest` gear (a dead zone on a joint otherwise rigid): this fraction of the
+# joint's own omega-h limit (omega h <= 0.39), at most STIFFEST_GEAR_CAP (omega h of the
+# IRB 1600's axis 1 at 1.008 ms: 0.42 alone).
+STIFFEST_MARGIN = 0.6
+STIFFEST_GEAR_CAP = 5.0e5  # N m/rad
 # damping 0: this damping ratio of the motor on the spring, d = 2 zeta sqrt(k J_m).
 DEFAULT_MOTOR_DAMPING_RATIO = 0.1
 # omega h at or below this on each side of the spring (motor sqrt(k/J_m), link
@@ -133,6 +138,15 @@ def min_link_inertias(robot_params, transmissions, num_samples=NUM_INERTIA_SAMPL
     return 1.0 / diag.max(axis=0), inverses
 
 
+def gear_stiffness(transmission) -> float:
+    """A model's gear stiffness for its preload deflection (N m/rad): the given one, the
+    default for 0, infinite for a `stiffest` gear (its deflection is what the dead zone's
+    form leaves out)."""
+    if getattr(transmission, "stiffest", False):
+        return np.inf
+    return transmission.stiffness if transmission.stiffness > 0 else DEFAULT_STIFFNESS
+
+
 def relative_map(stiffness, damping, motor_inertia, link_compliance, h):
     """The explicit scheme's update of (x, xdot) for engaged transmissions (linear):
     xdot+ = xdot - h G (K x + D xdot), x+ = x + h xdot+, G = J_m^-1 + (M^-1)_TT.
@@ -177,6 +191,9 @@ def resolve_transmissions(robot_params, transmissions, time_step,
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"transmission of joint {t.joint}: {field} must be a finite "
                                  f"number >= 0, got {value}")
+        if getattr(t, "stiffest", False) and t.stiffness > 0:
+            raise ValueError(f"transmission of joint {t.joint}: stiffest and stiffness "
+                             f"{t.stiffness} N m/rad given together; give one")
         jp = robot_params.joints[t.joint - 1]
         if jp.rotor_inertia <= 0:
             raise ValueError(
@@ -189,10 +206,14 @@ def resolve_transmissions(robot_params, transmissions, time_step,
     resolved = []
     for t in transmissions:
         jp = robot_params.joints[t.joint - 1]
-        k = t.stiffness if t.stiffness > 0 else float(default_stiffness)
         j_m = jp.gear_ratio**2 * jp.rotor_inertia
-        d = t.damping if t.damping > 0 else 2.0 * DEFAULT_MOTOR_DAMPING_RATIO * np.sqrt(k * j_m)
         j_l = float(j_link_min[t.joint - 1])
+        if getattr(t, "stiffest", False):
+            k = min(STIFFEST_GEAR_CAP,
+                    STIFFEST_MARGIN * (MAX_OMEGA_H / h) ** 2 * min(j_m, j_l))
+        else:
+            k = t.stiffness if t.stiffness > 0 else float(default_stiffness)
+        d = t.damping if t.damping > 0 else 2.0 * DEFAULT_MOTOR_DAMPING_RATIO * np.sqrt(k * j_m)
         r = ResolvedTransmission(t.joint, k, d, t.backlash, j_m, j_l, h * np.sqrt(k / j_m),
                                  h * np.sqrt(k / j_l))
         for side, omega_h, inertia in (("motor", r.motor_omega_h, j_m),

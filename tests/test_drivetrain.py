@@ -11,6 +11,8 @@ from cornerlab.systems.drivetrain import (
     DEFAULT_MOTOR_DAMPING_RATIO,
     DEFAULT_STIFFNESS,
     MAX_OMEGA_H,
+    STIFFEST_GEAR_CAP,
+    STIFFEST_MARGIN,
     connect_drivetrain,
     link_side_params,
     make_drivetrain,
@@ -58,6 +60,25 @@ def test_defaults_and_stability_figures():
         assert max(r.motor_omega_h, r.link_omega_h) <= MAX_OMEGA_H
     # The lightest link side of joints 1-3 is joint 3's forearm (< 1 kg m^2 with joint 2 free).
     assert dut.resolved[2].link_inertia_min < 1.0
+
+
+def test_stiffest_gear_is_its_joints_stability_limit_times_the_margin():
+    """A `stiffest` gear (a dead zone on a joint otherwise rigid): stiffness =
+    min(cap, margin (MAX_OMEGA_H / h)^2 min(J_m, J_link_min)) from its own figures, so
+    omega h = sqrt(margin) MAX_OMEGA_H on the limiting side unless capped; it stays
+    stable with all of joints 1-3 geared that way."""
+    dut = make_drivetrain(PARAMS, [TransmissionParams(joint=j, backlash=1e-3, stiffest=True)
+                                   for j in (1, 2, 3)], H)
+    for r in dut.resolved:
+        limit = (MAX_OMEGA_H / H) ** 2 * min(r.motor_inertia, r.link_inertia_min)
+        assert r.stiffness == pytest.approx(min(STIFFEST_GEAR_CAP, STIFFEST_MARGIN * limit),
+                                            rel=1e-12)
+        assert max(r.motor_omega_h, r.link_omega_h) <= np.sqrt(STIFFEST_MARGIN) * MAX_OMEGA_H \
+            + 1e-12
+    # Stiffer than the default gear on axes 1 and 2 (heavy links behind them).
+    assert all(r.stiffness > DEFAULT_STIFFNESS for r in dut.resolved[:2])
+    with pytest.raises(ValueError, match="stiffest and stiffness"):
+        make_drivetrain(PARAMS, [TransmissionParams(joint=1, stiffness=1e5, stiffest=True)], H)
 
 
 @pytest.mark.parametrize("transmission, words", [

@@ -90,4 +90,27 @@ def test_doubled_friction_is_named_and_refined(tmp_path):
     causes = {(c["effect"], c["joint"]): c for c in report["causes"]}
     cause = causes[("friction", 2)]
     assert cause["refined"]
-    assert cause["parameters"]["relative_level_change"] == pytest.approx(1.0, abs=0.01)
+    # Within 2 sigma of its own uncertainty (the issue's rule for large effects), and
+    # within 1 % whatever sigma says.
+    got = cause["parameters"]["relative_level_change"]
+    assert abs(got - 1.0) <= max(2 * cause["uncertainty"]["relative_level_change"], 1e-6), \
+        (got, cause["uncertainty"])
+    assert got == pytest.approx(1.0, abs=0.01)
+
+
+def test_wide_dead_zone_comes_out_within_two_sigma(tmp_path):
+    """A 3 mrad dead zone on axis 1 (sine, drawn seed): named, and after the refinement
+    within 2 sigma of the hidden width. The replay puts the gap on the stiffest gear the
+    step allows (as the lab twin does): on the drivetrain's default 1e5 N m/rad gear the
+    elastic deflection made the replay take the gap for 2.78 mrad (-7 %)."""
+    seed = int(np.random.default_rng(93).integers(10_000))
+    hidden = draw_effect("backlash", np.random.default_rng(seed), joint=1, magnitude=3e-3)
+    run = make_lab_data("sine", [hidden], tmp_path / "lab", seed=seed,
+                        experiment_config=SHORT)
+    report = diagnose([run], tmp_path / "out", progress=False, plots=False, refine=True)
+    causes = {(c["effect"], c["joint"]): c for c in report["causes"]}
+    assert ("backlash", 1) in causes, report["causes"]
+    cause = causes[("backlash", 1)]
+    got, sigma = cause["parameters"]["backlash"], cause["uncertainty"]["backlash"]
+    assert 0 < sigma < 1e-4
+    assert abs(got - 3e-3) <= 2 * sigma, (got, sigma)

@@ -81,7 +81,7 @@ def link_side_signals(sig, belief, computation_delay):
     import copy
 
     from cornerlab.diagnosis.signals import smooth_derivatives
-    from cornerlab.systems.drivetrain import DEFAULT_STIFFNESS, preload_deflection
+    from cornerlab.systems.drivetrain import gear_stiffness, preload_deflection
 
     out = copy.copy(sig)
     q, tau = sig.q.copy(), sig.tau.copy()
@@ -90,7 +90,7 @@ def link_side_signals(sig, belief, computation_delay):
         j = tr.joint - 1
         jm = belief.joints[j].gear_ratio ** 2 * belief.joints[j].rotor_inertia
         tau_gear = applied[:, j] - jm * sig.qdd[:, j]
-        k = tr.stiffness if tr.stiffness > 0 else DEFAULT_STIFFNESS
+        k = gear_stiffness(tr)
         q[:, j] = sig.q[:, j] - preload_deflection(tau_gear, k, tr.backlash)
         # The dynamics residual shifts tau by the computation delay: undo it here.
         tau[:, j] = np.r_[tau_gear[computation_delay:], np.repeat(tau_gear[-1:],

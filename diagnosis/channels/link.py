@@ -24,7 +24,7 @@ def link_residual(signals, belief, computation_delay, joints):
 
     The belief's link-minus-motor: the motor encoder's zero error (zero_offset: the link
     sits at q + zero_offset) less the deflection of its gears, if it has any."""
-    from cornerlab.systems.drivetrain import DEFAULT_STIFFNESS, preload_deflection
+    from cornerlab.systems.drivetrain import gear_stiffness, preload_deflection
 
     gears = {tr.joint - 1: tr for tr in belief.effects.transmissions}
     out = []
@@ -37,7 +37,7 @@ def link_residual(signals, belief, computation_delay, joints):
             predicted = np.full(len(sig.t), belief.joints[j].zero_offset)
             if j in gears:
                 tr = gears[j]
-                k = tr.stiffness if tr.stiffness > 0 else DEFAULT_STIFFNESS
+                k = gear_stiffness(tr)
                 predicted = predicted - preload_deflection(tau_t[:, j], k, tr.backlash)
             cols.append(sig.q_link[:, j] - sig.q[:, j] - predicted)
         out.append(np.column_stack(cols))

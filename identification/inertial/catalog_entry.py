@@ -24,7 +24,6 @@ from cornerlab.diagnosis.catalog import (
 )
 from cornerlab.identification.inertial.regressor import (
     PARAM_NAMES,
-    InertialRegressor,
     lumped_from_spatial,
     pseudo_inertia,
     spatial_from_lumped,
@@ -117,8 +116,7 @@ MIN_LINK_SIZE = 0.1
 def _signatures(ctx):
     """Ten regressor columns per body, interval-meaned like the residual."""
     belief = ctx.belief
-    reg = InertialRegressor(belief)
-    W = np.concatenate([reg.stack(s.q, s.qd, s.qdd) for s in ctx.signals], axis=0)
+    reg, W = ctx.inertial_regressor()
     W = 0.5 * (W + np.concatenate([W[1:], W[-1:]], axis=0))
     out = []
     for k, body in enumerate(reg.bodies):
