@@ -232,7 +232,7 @@ def cmd_diagnose(args):
 
     _preflight(args, "a diagnosis", holdout=args.holdout)
     report = diagnose(args.runs, args.out, model=args.model, progress=not args.no_progress,
-                      holdout_fraction=args.holdout)
+                      holdout_fraction=args.holdout, refine=args.refine)
     _print_json(diagnosis_summary(report))
 
 
@@ -242,7 +242,10 @@ def diagnosis_summary(report) -> dict:
     drive = report.get("drive_settings") or {}
     return {
         "causes": [{k: c.get(k) for k in ("effect", "joint", "parameters", "uncertainty",
-                                          "contribution")} for c in report["causes"]],
+                                          "contribution")}
+                   | ({"parameters_linear": c.get("parameters_linear")} if c.get("refined")
+                      else {}) for c in report["causes"]],
+        "refinement": report.get("refinement"),
         "aliases": report["aliases"],
         "rejected": [f"{r['effect']}[{r['joint']}]: {r['reason']}" for r in report["rejected"]],
         "unexplained": [{k: u.get(k) for k in ("channel", "joint", "rms", "noise", "ratio")}
@@ -433,6 +436,10 @@ def build_parser() -> argparse.ArgumentParser:
     diag.add_argument("--model", help="the belief (default: the runs' robot_model)")
     diag.add_argument("--holdout", type=float, default=0.4,
                       help="fraction of each run held out for scoring (default 0.4)")
+    diag.add_argument("--refine", action="store_true",
+                      help="refine the named causes' parameters together by replay (bounded "
+                           "least squares over simulations; tens of replays: a 10 s run "
+                           "takes ~2x longer); the linear values stay in parameters_linear")
     diag.add_argument("--no-progress", action="store_true")
     diag.add_argument("--overwrite", action="store_true",
                       help="replace a previous output of this command")

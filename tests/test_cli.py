@@ -58,6 +58,33 @@ def test_render_svg(tmp_path):
     assert "<svg" in (tmp_path / "g.svg").read_text()
 
 
+def test_diagnose_refine_reaches_the_diagnosis(tmp_path, monkeypatch, capsys):
+    """`cornerlab diagnose --refine` refines by replay (without it, the linear values)."""
+    import cornerlab.diagnosis.diagnose as diagnose_module
+    from cornerlab.data import LAB_TWIN_RUN, shipped_path
+
+    seen = []
+
+    def fake(runs, out, **kwargs):
+        seen.append(kwargs["refine"])
+        return {"causes": [{"effect": "delay", "joint": None, "parameters": {"x": 1.0},
+                            "parameters_linear": {"x": 0.9}, "refined": True}],
+                "aliases": [], "rejected": [], "unexplained": [], "gain": {},
+                "gain_kind": "within_run", "refinement": {"replays": 3},
+                "extended_model": "m.yaml", "wall_seconds": 1.0}
+
+    monkeypatch.setattr(diagnose_module, "diagnose", fake)
+    run = str(shipped_path(LAB_TWIN_RUN, "run"))
+    assert main(["diagnose", run, "--out", str(tmp_path / "a"), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["diagnose", run, "--out", str(tmp_path / "b"), "--no-progress",
+                 "--refine"]) == 0
+    assert seen == [False, True]
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["causes"][0]["parameters_linear"] == {"x": 0.9}
+    assert printed["refinement"] == {"replays": 3}
+
+
 def test_diagnose_prints_the_report_keys_other_tools_read():
     """`cornerlab diagnose` prints causes, aliases, rejections, what stays unexplained,
     the gain with its kind and the drive estimate (issue: it printed only the old keys)."""
