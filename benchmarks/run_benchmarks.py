@@ -7,7 +7,8 @@
   constant actuation), the two interleaved and the best of `--repeat` kept for each;
 * optimization: one side's single-start solve (side 1, in this process) and the default
   multi-start (8 starts x 4 sides on the Dask engine, `--workers` local processes);
-* diagnosis: a full-catalog diagnosis of one lab-twin run of 5, 10 and 20 s.
+* diagnosis: a full-catalog diagnosis of one lab-twin run of 5, 10 and 20 s, without and
+  with the refinement by replay.
 
 The machine's core count and its load average (other work shares it) are recorded with
 the figures; each timing has its wall time and, where it runs in this process, its CPU
@@ -153,9 +154,16 @@ def benchmark_diagnosis(lengths=RUN_LENGTHS):
                                 experiment_config=ExperimentConfig(duration=duration))
             with Clock() as clock:
                 diagnose([run], Path(tmp) / f"diag{duration}", progress=False, plots=False)
+            # The same with the named causes refined by replay (diagnosis/refinement.py).
+            with Clock() as refined:
+                report = diagnose([run], Path(tmp) / f"refined{duration}", progress=False,
+                                  plots=False, refine=True)
             rows.append({"run_seconds": duration + 0.6,
                          "diagnosis_wall_seconds": clock.wall,
-                         "diagnosis_cpu_seconds": clock.cpu})
+                         "diagnosis_cpu_seconds": clock.cpu,
+                         "refined_diagnosis_wall_seconds": refined.wall,
+                         "refined_diagnosis_cpu_seconds": refined.cpu,
+                         "refinement_replays": (report.get("refinement") or {}).get("replays")})
     return rows
 
 

@@ -46,6 +46,9 @@ def _benchmarks(r: dict) -> str:
          + " s lab-twin run: CPU (goal ≤ 5 s for 10 s)",
          " / ".join(_s(d["diagnosis_cpu_seconds"]) for d in diag)],
         ["the same, wall", " / ".join(_s(d["diagnosis_wall_seconds"]) for d in diag)],
+        ["the same with the causes refined by replay: CPU (goal ≤ 20 s for 10 s); replays",
+         " / ".join(_s(d.get("refined_diagnosis_cpu_seconds")) for d in diag) + "; "
+         + " / ".join(str(d.get("refinement_replays", "–")) for d in diag)],
         ["machine: cores; 1-minute load average at start / end",
          f"{r['machine_at_start']['cores']}; {_load(r['machine_at_start'])} / "
          f"{_load(r['machine_at_end'])}"],
