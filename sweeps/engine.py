@@ -13,6 +13,7 @@ results as they arrive and a killed sweep keeps what it finished.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses as dc
 import os
 import time
@@ -102,6 +103,8 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
+    # The local cluster's whole life (a worker restarted after a timeout spawns again).
+    environment = contextlib.ExitStack()
     if scheduler:
         client = Client(scheduler)
         info = EngineInfo("dask-scheduler", len(client.scheduler_info()["workers"]), scheduler)
@@ -109,6 +112,7 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
         n = workers or default_workers()
         # Single-threaded worker processes: pydrake and BLAS are not shared between cases,
         # and one case per core is the fastest layout on this 2-core machine.
+        environment.enter_context(glibc_malloc_defaults())
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=40)
         client = Client(cluster)
@@ -128,8 +132,34 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
         client.close()
         if cluster is not None:
             cluster.close()
+        environment.close()
         _close(bar)
     return outcomes, info
+
+
+@contextlib.contextmanager
+def glibc_malloc_defaults():
+    """Local workers started in this context keep glibc's malloc defaults.
+
+    Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which also turns
+    off glibc's dynamic mmap threshold: every array over 128 KiB (a cost's transition
+    stacks, a replay's logs) is then a fresh mmap, page-faulted and unmapped. Measured:
+    a motion-generator side 8.1 s in such a worker, 4.5 s without the variable; four
+    detection cases 37 -> 29 s on 2 workers. The nanny also writes the variable into
+    this process's environment, where a later cluster's workers would inherit it, so it
+    is left out of both while the cluster starts."""
+    import dask
+    import distributed  # noqa: F401 - its defaults must be loaded before they are overridden
+
+    saved = os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_":
+                              None}):
+            yield
+    finally:
+        os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+        if saved is not None:
+            os.environ["MALLOC_TRIM_THRESHOLD_"] = saved
 
 
 def _record_future(future, i: int, record) -> None:
