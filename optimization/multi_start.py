@@ -7,8 +7,6 @@ linearization on the theta grid) once and reuses it for every start of that side
 
 from __future__ import annotations
 
-import contextlib
-import os
 import time
 
 import numpy as np
@@ -35,30 +33,6 @@ def solve_start(config: OptimizeConfig, side: int, start: int, guess) -> dict:
     out = solve_side(_SIDE_PROBLEMS[key], guess)
     out.update(side=side, start=start)
     return out
-
-
-@contextlib.contextmanager
-def _glibc_malloc_defaults():
-    """Local workers started in this context keep glibc's malloc defaults.
-
-    Dask's nanny starts them with MALLOC_TRIM_THRESHOLD_=65536, which also turns off glibc's
-    dynamic mmap threshold: every array over 128 KiB of the cost (the (2N+1, 6, 6) stacks)
-    is then a fresh mmap, page-faulted and unmapped. A side-1 solve took 8.1 s in such a
-    worker (1.8 s of it in the kernel), 4.5 s without the variable, 3.7 s in-process. The
-    nanny also writes the variable into this process's environment, where a later cluster's
-    workers would inherit it, so it is left out of both while the sweep runs."""
-    import dask
-    import distributed  # noqa: F401 - its defaults must be loaded before they are overridden
-
-    saved = os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
-    try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_":
-                              None}):
-            yield
-    finally:
-        os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
-        if saved is not None:
-            os.environ["MALLOC_TRIM_THRESHOLD_"] = saved
 
 
 def distinct_minima(results, problem_theta, tolerance):
@@ -107,11 +81,10 @@ def optimize_square(config: OptimizeConfig | None = None, starts: int = 8,
     cases = [(config, side, k, g) for side in range(num_sides) for k, g in enumerate(guesses)]
     keys = [f"side{side + 1}-start{k}" for side in range(num_sides) for k in range(starts)]
     t0 = time.perf_counter()
-    with _glibc_malloc_defaults():
-        outcomes, engine = run_cases(
-            solve_start, cases, keys=keys, workers=workers, scheduler=scheduler,
-            progress=progress, description="optimize (sides x starts)",
-            inline=(workers == 1 and not scheduler))
+    outcomes, engine = run_cases(
+        solve_start, cases, keys=keys, workers=workers, scheduler=scheduler,
+        progress=progress, description="optimize (sides x starts)",
+        inline=(workers == 1 and not scheduler))
     failed = [o for o in outcomes if not o.ok]
     if failed:
         raise RuntimeError(f"optimize: {len(failed)} solve(s) failed, first {failed[0].key}: "

@@ -22,19 +22,3 @@ def test_dask_multi_start_equals_the_inline_one():
         np.testing.assert_array_equal(a["alphas"], b["alphas"])
         assert a["cost"] == b["cost"]
     assert len(dask["solve_seconds"]) == 2
-
-
-def test_multi_start_workers_keep_glibc_malloc_defaults():
-    """Dask's nanny gives its workers MALLOC_TRIM_THRESHOLD_ (which turns glibc's dynamic
-    mmap threshold off: the cost's large arrays were mmapped afresh, the solves 1.7x
-    slower); the multi-start's workers start without it, with Dask's other settings."""
-    import os
-
-    from cornerlab.optimization.multi_start import _glibc_malloc_defaults
-    from cornerlab.sweeps.engine import run_cases
-
-    with _glibc_malloc_defaults():
-        out, engine = run_cases(os.getenv, [("MALLOC_TRIM_THRESHOLD_",), ("OMP_NUM_THREADS",)],
-                                workers=1, progress=False)
-    assert engine.engine == "dask-local"
-    assert [o.value for o in out] == [None, "1"]
