@@ -50,6 +50,10 @@ class SelectionConfig:
     # joint-2 gear beats an offset by ~0.4 % of its drop, a chi-square of ~9000).
     alias_min_chi2: float = 10.0
     alias_fraction: float = 1e-4
+    # ... or within this many standard errors of the RSS difference of the two fits
+    # (a Vuong-type test for non-nested models: their per-row squared residuals differ
+    # by noise, with the rows' serial correlation counted).
+    alias_sigmas: float = 2.0
     # An unbounded estimate beyond its bound by more than this many standard errors is
     # "needing an impossible value".
     bound_sigmas: float = 2.0
@@ -77,6 +81,22 @@ class ChannelSelection:
 
 def _bic(rss, n, k):
     return rss + k * np.log(n)
+
+
+def lead_uncertainty(res_a, res_b) -> float:
+    """Standard error of RSS(a) - RSS(b) for two fits of the same whitened rows (Vuong's
+    non-nested comparison): d_i = a_i^2 - b_i^2, Var(sum d) = n var(d) (1 + rho) / (1 - rho)
+    with rho the lag-one correlation of d (a residual's structure is smooth in time:
+    fewer independent rows than rows)."""
+    d = np.asarray(res_a, float) ** 2 - np.asarray(res_b, float) ** 2
+    n = len(d)
+    if n < 3:
+        return 0.0
+    dc_ = d - d.mean()
+    var = float(dc_ @ dc_) / n
+    rho = float(dc_[1:] @ dc_[:-1]) / float(dc_ @ dc_) if var > 0 else 0.0
+    rho = min(max(rho, 0.0), 0.99)
+    return float(np.sqrt(n * var * (1 + rho) / (1 - rho)))
 
 
 def bounded_lstsq(A, b, lower, upper):
@@ -195,8 +215,12 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
         # Compared by BIC, not RSS: a many-parameter candidate (a link's ten inertial
         # parameters) fits the noise a little better than a two-parameter one of the same
         # form (a balancer's A sin q + B cos q) and must not win the comparison by it.
+        # A trial also joins when the best one's lead is within twice its own sampling
+        # error (`lead_uncertainty`: two non-nested fits of the same rows).
         group = [] if cand.effect == "delay" else [
-            t for t in trials if t[0] - trials[0][0] <= tol and t[1].effect != "delay"]
+            t for t in trials if t[1].effect != "delay" and (
+                t[0] - trials[0][0] <= tol or t[0] - trials[0][0] <= config.alias_sigmas
+                * lead_uncertainty(t[2][fit], res_new[fit]))]
         if len(group) > 1 and drop >= config.min_bic_drop:
             pick = max(group, key=lambda t: (entry(t[1].effect).prior, -t[0]))
             bic, cand, res_new = pick[:3]

@@ -186,3 +186,23 @@ def test_selection_share_counts_the_structure_not_the_noise():
     # the BIC drop on the fitting rows, >= 40, is what admits a candidate there.)
     quiet = noise * np.sqrt(0.99 * n / (noise @ noise))
     assert explained_share(quiet, 0.5 * quiet) == 0.0
+
+
+def test_alias_lead_uncertainty_against_its_closed_form():
+    """lead_uncertainty: the standard error of RSS(a) - RSS(b) for two fits of the same
+    rows. Two independent unit-white residuals: d = a^2 - b^2 has variance 2 + 2, so the
+    error is 2 sqrt(n) (5 % at n = 20000); the same residuals each held for 4 rows (a
+    smooth residual, a quarter of the independent rows) raise it by ~sqrt(7), the lag-one
+    inflation (1 + rho) / (1 - rho) at rho = 3/4 (the exact factor for blocks is 2: the
+    lag-one form errs towards calling two fits aliases); identical fits differ by
+    nothing."""
+    from cornerlab.diagnosis.selection import lead_uncertainty
+
+    rng = np.random.default_rng(11)
+    n = 20_000
+    a, b = rng.standard_normal(n), rng.standard_normal(n)
+    assert lead_uncertainty(a, b) == pytest.approx(2 * np.sqrt(n), rel=0.05)
+    held_a, held_b = np.repeat(a[:n // 4], 4), np.repeat(b[:n // 4], 4)
+    assert lead_uncertainty(held_a, held_b) == pytest.approx(2 * np.sqrt(n) * np.sqrt(7),
+                                                             rel=0.08)
+    assert lead_uncertainty(a, a) == 0.0
