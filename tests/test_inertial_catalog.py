@@ -55,6 +55,7 @@ def test_signatures_are_the_torque_of_a_changed_body_and_apply_writes_it():
     signature's apply writes that body into the model file."""
     from types import SimpleNamespace
 
+    from cornerlab.diagnosis.catalog import DynamicsContext
     from cornerlab.identification.inertial.catalog_entry import _signatures
     from cornerlab.identification.inertial.regressor import InertialRegressor
     from cornerlab.kinematics.dynamics import RobotDynamics
@@ -62,7 +63,8 @@ def test_signatures_are_the_torque_of_a_changed_body_and_apply_writes_it():
     belief = load_robot("irb1600")
     reg = InertialRegressor(belief)
     q, v, a = reg.random_states(12, seed=8)
-    ctx = SimpleNamespace(belief=belief, signals=[SimpleNamespace(q=q, qd=v, qdd=a)])
+    ctx = DynamicsContext(belief=belief, friction_belief=belief, q=q, v=v,
+                          signals=[SimpleNamespace(q=q, qd=v, qdd=a)], nominal_torques=[])
     sigs = {s.joint: s for s in _signatures(ctx)}
     assert set(sigs) == {1, 2, 3, 4, 5, 6, None}  # six links and the payload
     changed = belief.copy()
