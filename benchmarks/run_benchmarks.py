@@ -8,7 +8,7 @@
 * optimization: one side's single-start solve (side 1, in this process) and the default
   multi-start (8 starts x 4 sides on the Dask engine, `--workers` local processes);
 * diagnosis: a full-catalog diagnosis of one lab-twin run of 5, 10 and 20 s, without and
-  with the refinement by replay.
+  with the refinement by replay (best of --repeat).
 
 The machine's core count and its load average (other work shares it) are recorded with
 the figures; each timing has its wall time and, where it runs in this process, its CPU
@@ -113,16 +113,22 @@ def benchmark_square(repeat, lengths=RUN_LENGTHS):
             "plant_time_step": step}
 
 
-def benchmark_optimization(workers):
+def benchmark_optimization(workers, repeat=1):
     from cornerlab.models.robot_params import load_robot
     from cornerlab.optimization.multi_start import optimize_square
     from cornerlab.optimization.side_problem import OptimizeConfig, build_side_problem
     from cornerlab.optimization.side_solve import initial_guesses, solve_side
 
     config = OptimizeConfig()
-    with Clock() as one:
-        problem = build_side_problem(load_robot(config.robot_model), config, 0)
-        solved = solve_side(problem, initial_guesses(config, 1)[0])
+    # One side from the default guess, its problem built too: the best of `repeat` (the
+    # first in a process also pays the solver's loading).
+    runs = []
+    for _ in range(repeat):
+        with Clock() as clock:
+            problem = build_side_problem(load_robot(config.robot_model), config, 0)
+            solved = solve_side(problem, initial_guesses(config, 1)[0])
+        runs.append(clock)
+    one = min(runs, key=lambda c: c.wall)
     with Clock() as multi:
         result = optimize_square(config, starts=8, workers=workers, progress=False)
     return {
@@ -136,8 +142,10 @@ def benchmark_optimization(workers):
     }
 
 
-def benchmark_diagnosis(lengths=RUN_LENGTHS):
-    """Wall time of a full-catalog diagnosis of one lab-twin run against its length."""
+def benchmark_diagnosis(repeat, lengths=RUN_LENGTHS):
+    """Wall and CPU time of a full-catalog diagnosis of one lab-twin run against its length,
+    without and with the refinement by replay: the best of `repeat` (as the square's; one
+    diagnosis varies by ~30 % from run to run on this shared machine)."""
     import tempfile
 
     import numpy as np
@@ -152,17 +160,22 @@ def benchmark_diagnosis(lengths=RUN_LENGTHS):
             hidden = [draw_effect("friction", np.random.default_rng(1), joint=2)]
             run = make_lab_data("sine", hidden, Path(tmp) / f"d{duration}", seed=1,
                                 experiment_config=ExperimentConfig(duration=duration))
-            with Clock() as clock:
-                diagnose([run], Path(tmp) / f"diag{duration}", progress=False, plots=False)
-            # The same with the named causes refined by replay (diagnosis/refinement.py).
-            with Clock() as refined:
-                report = diagnose([run], Path(tmp) / f"refined{duration}", progress=False,
-                                  plots=False, refine=True)
+            plain, refined = [], []
+            for k in range(repeat):
+                with Clock() as clock:
+                    diagnose([run], Path(tmp) / f"diag{duration}_{k}", progress=False,
+                             plots=False)
+                plain.append(clock)
+                # The same with the named causes refined by replay (diagnosis/refinement.py).
+                with Clock() as clock:
+                    report = diagnose([run], Path(tmp) / f"refined{duration}_{k}",
+                                      progress=False, plots=False, refine=True)
+                refined.append(clock)
             rows.append({"run_seconds": duration + 0.6,
-                         "diagnosis_wall_seconds": clock.wall,
-                         "diagnosis_cpu_seconds": clock.cpu,
-                         "refined_diagnosis_wall_seconds": refined.wall,
-                         "refined_diagnosis_cpu_seconds": refined.cpu,
+                         "diagnosis_wall_seconds": min(c.wall for c in plain),
+                         "diagnosis_cpu_seconds": min(c.cpu for c in plain),
+                         "refined_diagnosis_wall_seconds": min(c.wall for c in refined),
+                         "refined_diagnosis_cpu_seconds": min(c.cpu for c in refined),
                          "refinement_replays": (report.get("refinement") or {}).get("replays")})
     return rows
 
@@ -185,8 +198,8 @@ def main():
         parser.error("--repeat and --workers must be >= 1")
     results = {"machine_at_start": machine()}
     sections = (("square", lambda: benchmark_square(args.repeat)),
-                ("optimization", lambda: benchmark_optimization(args.workers)),
-                ("diagnosis", benchmark_diagnosis))
+                ("optimization", lambda: benchmark_optimization(args.workers, args.repeat)),
+                ("diagnosis", lambda: benchmark_diagnosis(args.repeat)))
     for name, run in sections:
         if args.only not in (None, name):
             continue
