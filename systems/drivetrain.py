@@ -142,7 +142,7 @@ def gear_stiffness(transmission) -> float:
     """A model's gear stiffness for its preload deflection (N m/rad): the given one, the
     default for 0, infinite for a `stiffest` gear (its deflection is what the dead zone's
     form leaves out)."""
-    if getattr(transmission, "stiffest", False):
+    if transmission.stiffest:
         return np.inf
     return transmission.stiffness if transmission.stiffness > 0 else DEFAULT_STIFFNESS
 
@@ -191,7 +191,7 @@ def resolve_transmissions(robot_params, transmissions, time_step,
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"transmission of joint {t.joint}: {field} must be a finite "
                                  f"number >= 0, got {value}")
-        if getattr(t, "stiffest", False) and t.stiffness > 0:
+        if t.stiffest and t.stiffness > 0:
             raise ValueError(f"transmission of joint {t.joint}: stiffest and stiffness "
                              f"{t.stiffness} N m/rad given together; give one")
         jp = robot_params.joints[t.joint - 1]
@@ -208,7 +208,7 @@ def resolve_transmissions(robot_params, transmissions, time_step,
         jp = robot_params.joints[t.joint - 1]
         j_m = jp.gear_ratio**2 * jp.rotor_inertia
         j_l = float(j_link_min[t.joint - 1])
-        if getattr(t, "stiffest", False):
+        if t.stiffest:
             k = min(STIFFEST_GEAR_CAP,
                     STIFFEST_MARGIN * (MAX_OMEGA_H / h) ** 2 * min(j_m, j_l))
         else:
