@@ -14,7 +14,7 @@ import numpy as np
 
 from cornerlab.kinematics.joint_checks import check_joint_vector
 from cornerlab.models.robot_params import RobotParams
-from cornerlab.models.robot_plant import base_transform, dh_transform
+from cornerlab.models.robot_plant import base_transform, dh_transforms
 
 POINT_NAMES = ("flange", "wrist_center", "tool")
 
@@ -27,23 +27,7 @@ def dh_frames(params: RobotParams, q) -> list[np.ndarray]:
     is the base, frame n the flange. q is not limit-checked.
     """
     q = check_joint_vector(params, q, check_limits=False)
-    frames = [base_transform(params)]
-    for jp, qi in zip(params.joints, q, strict=True):
-        theta = jp.sign * qi + jp.theta_offset + jp.zero_offset
-        frames.append(frames[-1] @ dh_transform(theta, jp.d, jp.a, jp.alpha))
-    return frames
-
-
-def dh_transforms(theta, d: float, a: float, alpha: float) -> np.ndarray:
-    """Eq 3.3 for an array of theta: (N, 4, 4) (``dh_transform`` per element)."""
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    A = np.zeros(np.shape(theta) + (4, 4))
-    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
-    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
-    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
-    A[..., 3, 3] = 1.0
-    return A
+    return [np.array(X[0]) for X in dh_frames_batch(params, q[None, :])]
 
 
 def dh_frames_batch(params: RobotParams, Q, *, in_world: bool = True) -> list[np.ndarray]:

@@ -40,15 +40,19 @@ class RobotModel:
 
 def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     """Thesis eq 3.3: Rot_z(theta) Trans_z(d) Trans_x(a) Rot_x(alpha) as a 4x4 matrix."""
-    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    return np.array(
-        [
-            [ct, -st * ca, st * sa, a * ct],
-            [st, ct * ca, -ct * sa, a * st],
-            [0.0, sa, ca, d],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+    return dh_transforms(float(theta), d, a, alpha)
+
+
+def dh_transforms(theta, d: float, a: float, alpha: float) -> np.ndarray:
+    """Eq 3.3 for an array of theta: shape theta.shape + (4, 4)."""
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    A = np.zeros(np.shape(theta) + (4, 4))
+    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
+    A[..., 3, 3] = 1.0
+    return A
 
 
 def base_transform(params: RobotParams) -> np.ndarray:
