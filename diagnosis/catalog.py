@@ -231,6 +231,9 @@ class CameraContext:
     p: np.ndarray  # (M, 3) the belief's tool point
     J: np.ndarray  # (M, 3, n) d p / d q
     gear_torque: np.ndarray  # (M, n) torque the gears carry
+    # (M, 3) the tool's velocity by the encoders, on rows whose camera shares the axis
+    # clock (0 on own-clock rows, where a time shift is the clock's nuisance offset).
+    tool_velocity_shared_clock: np.ndarray | None = None
 
 
 @dc.dataclass
@@ -573,6 +576,41 @@ register(Entry(
     signatures={"controller": _delay_signatures}, prior=2.0,
     separated_by=lambda j: "a fast reference step on one joint (dead time before any response)",
     text="extra dead time in the drive's reference path"))
+
+def _encoder_delay_camera(ctx: CameraContext):
+    """The encoders read the motion of d seconds ago: the camera sees the tool where the
+    encoders will be, r = p(q(t + d)) - p(q(t)) ~ v_tool d. Only a camera on the axis
+    clock tells this from its own clock offset."""
+    v = ctx.tool_velocity_shared_clock
+    if v is None or not np.any(v):
+        return []
+    current = ctx.belief.effects.encoder_delay
+    return [Signature(None, ["encoder_delay"], v[:, :, None], _apply_encoder_delay,
+                      lambda p, c=current: {"encoder_delay": float(c + p[0])},
+                      lower=np.array([-current]), upper=np.array([INF]),
+                      bound_words=("encoder dead time < 0",))]
+
+
+def _apply_encoder_delay(model, p):
+    model.effects.encoder_delay = max(0.0, float(model.effects.encoder_delay + p[0]))
+
+
+def _draw_encoder_delay(rng, joint=None, magnitude=None):
+    # 1-6 ms: a field bus and a drive's measurement filter (0.25-1.5 axis samples).
+    return HiddenEffect("encoder_delay", None, float(magnitude) if magnitude is not None
+                        else float(rng.uniform(0.001, 0.006)))
+
+
+register(Entry(
+    name="encoder_delay", channels=("camera",), shows_in="camera",
+    params=(Param("encoder_delay", "s", 0.0, note="the motor encoders' dead time"),),
+    draw=_draw_encoder_delay,
+    apply_hidden=lambda robot, h, axis: setattr(
+        robot.effects, "encoder_delay", robot.effects.encoder_delay + float(h.magnitude)),
+    signatures={"camera": _encoder_delay_camera}, prior=1.5,
+    separated_by=lambda j: "a camera triggered by the axis computer (a shared clock): "
+                           "the tool leads the encoders by their dead time",
+    text="the motor encoders report the position of a few milliseconds ago"))
 
 register(Entry(
     name="hidden_integrator", channels=("controller",), shows_in="torque",

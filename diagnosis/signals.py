@@ -43,6 +43,9 @@ class RunSignals:
     camera_select: np.ndarray | None = None
     camera_clock_offset: float = 0.0
     camera_clock_score: float = float("nan")
+    # The camera stamps on the axis clock (RunMeta.camera_clock "shared"): no offset is
+    # estimated, and a lead of the tool over the encoders is theirs to explain.
+    camera_clock_shared: bool = False
     tool_offset: np.ndarray | None = None
     # The logged feedforward starts at 0 and the drive holds the resting torque on top
     # (diagnosis/drive_settings.py).
@@ -137,7 +140,10 @@ def signals_from_run(run, belief, *, holdout_fraction=0.4, select_fraction=0.0,
     if xyz is not None:
         seen = np.all(np.isfinite(xyz), axis=1)
         cam_t, xyz = run.camera["t"][seen], xyz[seen]
-        if estimate_clock and len(cam_t) > 50:
+        if run.meta.camera_clock == "shared":
+            signals.camera_clock_shared = True
+            cam_t = cam_t - run.meta.camera_latency  # when the camera saw the tool
+        elif estimate_clock and len(cam_t) > 50:
             offset, score = estimate_clock_offset(t, q, cam_t, xyz, belief, period)
             signals.camera_clock_offset, signals.camera_clock_score = offset, score
             cam_t = cam_t - offset

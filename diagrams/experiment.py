@@ -209,6 +209,7 @@ def run_reference(robot_params, reference, config: StationConfig | None = None, 
 def run_meta(robot, config, controller, experiment, complete, stop_reason, notes=""):
     """RunMeta from a study config (its robot_model and station fields)."""
     from cornerlab.runs.run_format import RunMeta
+    from cornerlab.systems.camera import latency_in_samples
 
     ax = config.station.axis
     cam = config.station.camera
@@ -219,7 +220,10 @@ def run_meta(robot, config, controller, experiment, complete, stop_reason, notes
         gain_units="Table 2.1 units: kp 1/s; kv, ki act on motor-side velocity error "
                    "(joint-side gain = gear_ratio * value), see systems/axis_computer.py",
         tool_offset=list(robot.tool.tracked_point), camera_period=cam.sample_period,
-        camera_latency=cam.latency, complete=complete, stop_reason=stop_reason, notes=notes)
+        # The simulated camera is sampled by the simulator's clock, and its latency is
+        # realised in whole samples.
+        camera_latency=latency_in_samples(cam) * cam.sample_period, camera_clock="shared",
+        complete=complete, stop_reason=stop_reason, notes=notes)
 
 
 def make_run(robot, config, result: SimulationResult, controller, experiment, notes=""):

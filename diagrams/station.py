@@ -63,6 +63,7 @@ class Station:
     camera_config: CameraConfig
     robot_params: object  # the robot's full parameters (with its effects)
     drivetrain: object | None = None  # elastic gears, when the robot has transmissions
+    encoder_delay: object | None = None  # the encoders' dead time, when the robot has one
 
 
 def resolved_configs(robot_params, config: StationConfig):
@@ -135,8 +136,20 @@ def build_station(robot_params, config: StationConfig | None = None, name="stati
     forces = []
     drivetrain = None
 
+    encoder_delay = None
+
     def encode(port):
-        return port if encoder_chain is None else encoder_chain(builder, port)
+        nonlocal encoder_delay
+        port = port if encoder_chain is None else encoder_chain(builder, port)
+        if effects_params.encoder_delay:
+            # The encoders' dead time, stepped with the plant (systems/encoder_delay.py).
+            from cornerlab.systems.encoder_delay import make_encoder_delay
+
+            encoder_delay = builder.AddSystem(make_encoder_delay(
+                n, effects_params.encoder_delay, config.plant_time_step))
+            builder.Connect(port, encoder_delay.get_input_port())
+            port = encoder_delay.get_output_port()
+        return port
 
     def actuate(port):
         port = port if actuation_chain is None else actuation_chain(builder, port)
@@ -223,7 +236,8 @@ def build_station(robot_params, config: StationConfig | None = None, name="stati
     diagram.set_name(name)
     return Station(diagram=diagram, plant=plant, robot=robot, axis_computer=axis, camera=camera,
                    config=config, axis_config=axis_config, camera_config=camera_config,
-                   robot_params=robot_params, drivetrain=drivetrain)
+                   robot_params=robot_params, drivetrain=drivetrain,
+                   encoder_delay=encoder_delay)
 
 
 def initial_robot_state(station: Station, context, q0, tau_ff0):
@@ -258,3 +272,8 @@ def initial_robot_state(station: Station, context, q0, tau_ff0):
     if station.drivetrain is not None:
         dt_context = station.drivetrain.GetMyMutableContextFromRoot(context)
         station.drivetrain.initialize(dt_context, q_link, tau_ff0)
+    if station.encoder_delay is not None:
+        from cornerlab.systems.encoder_delay import set_history
+
+        set_history(station.encoder_delay,
+                    station.encoder_delay.GetMyMutableContextFromRoot(context), motor)

@@ -49,6 +49,10 @@ class RobotEffects:
     # Extra dead time in the drive's reference path, axis-computer samples (a fraction
     # is realized by linear interpolation, systems/axis_computer.py).
     extra_delay_samples: float = 0.0
+    # Dead time of the motor encoders' readings, s (field bus, measurement filter): the
+    # axis computer closes its loops on, and logs, the motor position of `encoder_delay`
+    # ago; a fraction of a plant step by linear interpolation (systems/encoder_delay.py).
+    encoder_delay: float = 0.0
     # The drives' torque constants relative to the belief's: the torque a joint receives
     # is k x the axis computer's command (one per joint; empty: 1).
     torque_constants: list[float] = dc.field(default_factory=list)
@@ -61,7 +65,8 @@ class RobotEffects:
 
     def is_nominal(self) -> bool:
         return (not self.transmissions and not self.static_torques and not self.hidden_ki
-                and self.extra_delay_samples == 0 and not any(self.camera_translation)
+                and self.extra_delay_samples == 0 and self.encoder_delay == 0
+                and not any(self.camera_translation)
                 and all(k == 1.0 for k in self.torque_constants)
                 and not any(self.lost_motion)
                 and not any(self.camera_rpy))

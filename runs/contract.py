@@ -23,6 +23,7 @@ RUN_FILES = (RUN_YAML, AXIS_CSV, CAMERA_CSV)
 REQUIRED_AXIS_PREFIXES = ("q_ref", "qd_ref", "tau_ff", "q", "tau")
 GAIN_PREFIXES = ("kp", "kv", "ki")
 CAMERA_COLUMNS = ("t", "x", "y", "z")
+CAMERA_CLOCKS = ("own", "shared")  # RunMeta.camera_clock
 
 PERIOD_TOLERANCE = 0.01  # relative: median step vs run.yaml period
 STEP_DEVIATION_WARN = 0.5  # relative: a step this far off the period is counted in a warning
@@ -64,6 +65,12 @@ class RunMeta:
     tool_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, flange
     camera_period: float = 0.0  # s, nominal camera sample period, 0 = unknown / no camera
     camera_latency: float = 0.0  # s, known camera latency, 0 = unknown
+    # Whose clock camera.csv's t is on: "own" (the camera's: its offset from the axis
+    # clock is estimated from the motion, and absorbs any latency) or "shared" (the axis
+    # computer's: the sample stamped t saw the tool at t - camera_latency, e.g. a camera
+    # triggered by the controller; then a lead of the tool over the encoders is the
+    # encoders' own dead time, catalog entry encoder_delay).
+    camera_clock: str = "own"
     complete: bool = True  # False when the run stopped early (see stop_reason)
     stop_reason: str = ""
     notes: str = ""

@@ -127,6 +127,7 @@ def _plain_meta(meta: RunMeta) -> RunMeta:
         tool_offset=[float(v) for v in meta.tool_offset],
         camera_period=float(meta.camera_period),
         camera_latency=float(meta.camera_latency),
+        camera_clock=str(meta.camera_clock),
         complete=bool(meta.complete),
         extra={str(k): str(v) for k, v in meta.extra.items()},
     )

@@ -16,6 +16,7 @@ import numpy as np
 
 from cornerlab.runs.contract import (  # noqa: F401 - re-exported: the rules' vocabulary
     AXIS_CSV,
+    CAMERA_CLOCKS,
     CAMERA_COLUMNS,
     CAMERA_CSV,
     GAIN_PREFIXES,
@@ -104,6 +105,9 @@ def _check_meta(meta: RunMeta, where: str, errors: list[str], warnings: list[str
         errors.append(f"{where} key camera_period: must be >= 0 s, got {meta.camera_period}")
     if not math.isfinite(meta.camera_latency):
         errors.append(f"{where} key camera_latency: must be finite, got {meta.camera_latency}")
+    if meta.camera_clock not in CAMERA_CLOCKS:
+        errors.append(f"{where} key camera_clock: must be one of {', '.join(CAMERA_CLOCKS)}, "
+                      f"got {meta.camera_clock!r}")
     if not errors:
         check_meta_bounds(meta, where, errors)
     if not meta.complete:

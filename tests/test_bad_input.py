@@ -166,6 +166,8 @@ def test_nan_or_huge_in_logged_channels(run_dir, column, value):
 @pytest.mark.parametrize("key,value,expect", [
     ("tool_offset", "[0, 0, 50]", "50 m from the flange"),
     ("camera_latency", "-1e6", "camera_latency: -1e+06 s is outside 0..1 s"),
+    ("camera_clock", "synchronised", "camera_clock: must be one of own, shared, got "
+                                     "'synchronised'"),
     ("gains", "{kp: [.nan, 20, 20, 20, 20, 20]}", "gains.kp: values must be finite"),
     ("gains", "{kp: [1e300, 20, 20, 20, 20, 20]}", "exceeds |gain| <= 1e+06"),
 ])

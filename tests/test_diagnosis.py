@@ -139,6 +139,7 @@ def test_camera_clock_offset_is_estimated_and_reported(tmp_path):
     run_dir = make_lab_data("sine", hidden, tmp_path / "lab", seed=5, experiment_config=SHORT)
     run = read_run(run_dir)
     run.camera["t"] = run.camera["t"] + 0.0213  # the camera's own clock runs ahead
+    run.meta.camera_clock = "own"  # (the lab twin's camera shares the axis clock)
     write_run(run, tmp_path / "shifted")
     report = diagnose([tmp_path / "shifted"], None, progress=False, plots=False)
     offset = report["camera_clock_offset_s"][str(tmp_path / "shifted")]

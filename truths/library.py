@@ -20,7 +20,7 @@ from cornerlab.truths import catalog_forms, robot_file
 class TruthForm:
     name: str
     form: str  # "catalog" | "independent" | "outside"
-    names: tuple  # catalog effect names that count as naming it (substring match)
+    names: tuple  # catalog effect names that count as naming it (whole names)
     joints: tuple  # joints it is drawn on; (None,) for a robot-wide effect
     low: float  # magnitude range, log-uniform
     high: float
@@ -35,14 +35,14 @@ class TruthForm:
     experiments: tuple = ()
 
     def accepts(self, effect_name: str) -> bool:
-        return any(n in str(effect_name) for n in self.names)
+        return str(effect_name) in self.names
 
     def names_it(self, effect_name, cause_joint, truth_joint) -> bool:
         """Whether a cause (effect_name on cause_joint) names this truth (on truth_joint)."""
         if not self.accepts(effect_name):
             return False
         for name, joints in self.cause_joints:
-            if name in str(effect_name):
+            if name == str(effect_name):
                 return cause_joint in joints
         if truth_joint is None or cause_joint is None:
             return True
@@ -55,7 +55,7 @@ FORMS = {f.name: f for f in [
               "cold or worn gears: 30-80 % off the identified map (thesis 4.1)"),
     TruthForm("backlash", "catalog", ("backlash",), (1,), 4e-4, 1.5e-3, "rad", False,
               "1.5-5 arcmin of gear play; axis 1, where the gear torque reverses"),
-    TruthForm("joint_elasticity", "catalog", ("elasticity",), (2, 3), 1.5e4, 4e4, "N m/rad",
+    TruthForm("joint_elasticity", "catalog", ("joint_elasticity",), (2, 3), 1.5e4, 4e4, "N m/rad",
               False, "8-15 Hz first resonance of axes 2-3 with the arm's inertia"),
     TruthForm("delay", "catalog", ("delay",), (None,), 2.0, 4.0, "samples", False,
               "2-4 samples (8-16 ms) of extra dead time in the reference path (a slower "
@@ -80,7 +80,7 @@ FORMS = {f.name: f for f in [
     TruthForm("lost_motion", "independent", ("backlash", "lost_motion"), (1, 2, 3), 3e-4,
               1.5e-3, "rad",
               False, "reducers' lost motion spec 1-3 arcmin, more when worn (gears.py)"),
-    TruthForm("stiffening_gear", "independent", ("elasticity",), (2, 3), 1.5e4, 4e4,
+    TruthForm("stiffening_gear", "independent", ("joint_elasticity",), (2, 3), 1.5e4, 4e4,
               "N m/rad", False, "k1 as joint_elasticity, stiffness doubling at 150 N m"),
     TruthForm("lugre_friction", "independent", ("friction",), (1, 2, 3), 0.3, 1.0, "relative",
               True, "LuGre levels 30-100 % off the map, 0.05-0.2 mrad pre-sliding"),
@@ -93,14 +93,15 @@ FORMS = {f.name: f for f in [
               (None,), 0.05, 0.25, "relative mass", False,
               "cables and a hose package: link 3 +5-25 %, centre of mass 1-4 cm out",
               (("inertial", (3,)), ("static_torque", (2, 3)))),
-    TruthForm("fractional_delay", "independent", ("delay",), (None,), 0.5, 6.0, "plant steps",
+    TruthForm("fractional_delay", "independent", ("encoder_delay",), (None,), 0.5, 6.0,
+              "plant steps",
               False, "a field bus and a measurement filter: 0.5-6 ms (sensors.py)"),
     TruthForm("torque_constant", "independent", ("torque_constant",), (1, 2, 3), 0.03, 0.15,
               "relative", True, "motor torque constants: +-3-15 % (magnet temperature, data "
               "sheet tolerance)"),
-    TruthForm("twist_error", "independent", ("twist", "alpha"), (2, 3), 2e-4, 1e-3, "rad",
+    TruthForm("twist_error", "independent", ("dh_twist",), (2, 3), 2e-4, 1e-3, "rad",
               True, "axis parallelism tolerances 0.1-1 mrad (calibration studies)"),
-    TruthForm("tool_point_offset", "independent", ("tool",), (None,), 5e-4, 3e-3, "m", False,
+    TruthForm("tool_point_offset", "independent", ("tool_point",), (None,), 5e-4, 3e-3, "m", False,
               "a 3-D printed tracker's print and mounting tolerance, 0.5-3 mm per axis"),
     # --- outside every catalog ---
     TruthForm("ripple_torque", "outside", (), (1, 2, 3), 0.3, 2.0, "N m", False,
@@ -257,7 +258,7 @@ def realize(truth: Truth, robot, env) -> Realization:
     elif name == "fractional_delay":
         r.encoders.append(lambda b, port, e: _chain(b, port, sensors.FractionalDelay(
             n, m, h, initial=e.q0)))
-        r.expected = {"extra_delay_samples": m * h / env.axis_period}
+        r.expected = {"encoder_delay": m * h}  # s
     elif name == "torque_constant":
         k = np.ones(n)
         k[j - 1] = 1.0 + m

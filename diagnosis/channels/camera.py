@@ -63,15 +63,19 @@ def build_camera_channel(signals, belief, axis_config):
                                 stacked_rows(cam, "camera_select"), "m")
     cq = np.vstack([s.camera_q for s in cam])
     J = tool_jacobian(belief, cq)  # (M, 3, n)
-    # The camera's fine clock offset d (t_true = t_camera - d): r ~ -v d.
     velocity = np.vstack([interp_columns(s.camera_t, s.t, s.qd) for s in cam])
     v_tool = np.einsum("mij,mj->mi", J, velocity)
-    chan.nuisance = (-v_tool / scales).reshape(-1, 1)
-    chan.nuisance_names = ("camera_clock_offset_s",)
+    shared = np.concatenate([np.full(len(s.camera_t), s.camera_clock_shared) for s in cam])
+    if not shared.all():
+        # A camera on its own clock: its fine offset d (t_true = t_camera - d), r ~ -v d,
+        # is fitted with every hypothesis (fixed at 0 on shared-clock runs).
+        chan.nuisance = (np.where(shared[:, None], 0.0, -v_tool) / scales).reshape(-1, 1)
+        chan.nuisance_names = ("camera_clock_offset_s",)
     tau_app = np.vstack([interp_columns(s.camera_t, s.t, applied_torque(s, d)) for s in cam])
     qdd = np.vstack([s.camera_qdd for s in cam])
     jm = np.array([j.gear_ratio ** 2 * j.rotor_inertia for j in belief.joints])
     # The gear transmits the motor torque less the motor's own inertia torque.
     ctx = CameraContext(belief=belief, q=cq, p=tool_points(belief, cq), J=J,
-                        gear_torque=tau_app - jm * qdd)
+                        gear_torque=tau_app - jm * qdd,
+                        tool_velocity_shared_clock=np.where(shared[:, None], v_tool, 0.0))
     return chan, candidates("camera", ctx, scales)
