@@ -57,7 +57,8 @@ def _benchmarks(r: dict) -> str:
 
 
 def _rate(value) -> str:
-    return "–" if _missing(value) else f"{100 * value:.0f} %"
+    # One decimal: a rate just under its goal must not round up to it.
+    return "–" if _missing(value) else f"{100 * value:.1f} %"
 
 
 def _detection_sweep(r: dict) -> str:
