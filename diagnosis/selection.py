@@ -121,6 +121,43 @@ def bounded_lstsq(A, b, lower, upper):
     return p, stderr, p_free, float(res @ res)
 
 
+def serial_stderr(A, e, sample, ols_stderr):
+    """Standard errors of a least-squares fit that count the residual's serial
+    correlation: the Newey-West (Bartlett-kernel) sandwich over the per-sample scores
+    g_t = sum over the sample's rows of A_row e_row,
+
+        cov = (A'A)^-1 [S_0 + sum_l (1 - l/(L+1)) (S_l + S_l')] (A'A)^-1,
+        S_l = sum_t g_t g_{t-l}',
+
+    with Andrews' (1991) AR(1) plug-in bandwidth L = 1.1447 (alpha T)^(1/3), alpha =
+    4 rho^2 / ((1 - rho)^2 (1 + rho)^2), rho the scores' lag-one correlation (pairs l
+    samples apart in time only: the fit's blocks leave gaps). A model's misfit is smooth
+    in time, so the i.i.d. formula (`ols_stderr`) counts more independent rows than there
+    are; the larger of the two is returned (never below the i.i.d. figure)."""
+    A, e = np.asarray(A, float), np.asarray(e, float)
+    if A.shape[0] <= A.shape[1] or A.shape[1] == 0:
+        return np.asarray(ols_stderr, float)
+    first = int(sample.min())
+    T = int(sample.max()) - first + 1
+    g = np.zeros((T, A.shape[1]))
+    np.add.at(g, sample - first, A * e[:, None])
+    used = np.zeros(T, bool)
+    used[sample - first] = True
+    num = float(np.sum(g[1:] * g[:-1]))
+    den = float(np.sum(g * g))
+    rho = min(max(num / den, 0.0), 0.97) if den > 0 else 0.0
+    alpha = 4 * rho ** 2 / ((1 - rho) ** 2 * (1 + rho) ** 2)
+    lags = int(min(np.floor(1.1447 * (alpha * used.sum()) ** (1 / 3)), used.sum() // 4))
+    S = g.T @ g
+    for lag in range(1, lags + 1):
+        S_l = g[lag:].T @ g[:-lag]
+        S += (1 - lag / (lags + 1)) * (S_l + S_l.T)
+    bread = np.linalg.pinv(A.T @ A)
+    cov = bread @ S @ bread
+    hac = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return np.maximum(hac, np.asarray(ols_stderr, float))
+
+
 def _solve(columns, bounds, r, mask):
     """Bounded least squares on the masked rows: p, stderr, rss on mask, prediction, p_free."""
     if not columns:
@@ -162,12 +199,17 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
                        for x in nuisance]
     k_nuisance = sum(x.shape[1] for x in nuisance)
 
-    def evaluate(chosen, delay_candidate):
-        """Fit nuisance + chosen; p, se and p_free are returned without the nuisance."""
+    def evaluate(chosen, delay_candidate, serial=False):
+        """Fit nuisance + chosen; p, se and p_free are returned without the nuisance.
+        serial: se counts the residual's serial correlation (`serial_stderr`)."""
         r = r_base if delay_candidate is None else r_base - delay_candidate.X[:, 0]
         columns = nuisance + [c.X for c in chosen]
         p, se, rss, pred, p_free = _solve(columns, nuisance_bounds + [_bounds(c) for c in chosen],
                                           r, fit)
+        if serial and columns:
+            rows = np.flatnonzero(fit)
+            se = serial_stderr(np.hstack(columns)[rows], (r - pred)[rows],
+                               rows // channel.columns, se)
         k = sum(c.X.shape[1] for c in chosen) + (1 if delay_candidate is not None else 0)
         return p[k_nuisance:], se[k_nuisance:], rss, k, r - pred, p_free[k_nuisance:]
 
@@ -309,8 +351,9 @@ def explained_share(before, after):
 
 
 def final_fit(evaluate, accepted, delay_choice, n_fit, select):
-    """The joint fit of everything accepted, and each effect's own contribution."""
-    p, se, *_ = evaluate(accepted, delay_choice)
+    """The joint fit of everything accepted, and each effect's own contribution; the
+    reported uncertainties count the residual's serial correlation."""
+    p, se, *_ = evaluate(accepted, delay_choice, serial=True)
     effects, offset = [], 0
     for cand in accepted:
         m = cand.X.shape[1]

@@ -188,6 +188,39 @@ def test_selection_share_counts_the_structure_not_the_noise():
     assert explained_share(quiet, 0.5 * quiet) == 0.0
 
 
+def test_serial_stderr_counts_correlated_residuals():
+    """serial_stderr against the closed form of a mean under AR(1) noise, u_t = rho
+    u_{t-1} + w_t: Var(mean) -> sigma_u^2 (1 + rho) / ((1 - rho) T). Over 400 seeded runs
+    of T = 2000 samples x 3 rows (one regressor, the three rows of a sample share u_t):
+    at rho = 0.8 the mean reported standard error is within 15 % of the closed form and
+    of the spread of the estimates, where the i.i.d. formula is 3x too small; on white
+    noise it is the i.i.d. figure (within 5 %)."""
+    from cornerlab.diagnosis.selection import bounded_lstsq, serial_stderr
+
+    T, columns = 2000, 3
+    rng = np.random.default_rng(21)
+    sample = np.repeat(np.arange(T), columns)
+    A = np.ones((T * columns, 1))
+    for rho in (0.8, 0.0):
+        estimates, reported, iid = [], [], []
+        for _ in range(400):
+            w = rng.standard_normal(T)
+            u = np.empty(T)
+            u[0] = w[0] / np.sqrt(1 - rho ** 2)
+            for t in range(1, T):
+                u[t] = rho * u[t - 1] + w[t]
+            y = np.repeat(u, columns)
+            p, se, _, _ = bounded_lstsq(A, y, np.array([-np.inf]), np.array([np.inf]))
+            estimates.append(p[0])
+            iid.append(se[0])
+            reported.append(serial_stderr(A, y - p[0], sample, se)[0])
+        closed = np.sqrt((1 + rho) / ((1 - rho) * T)) / np.sqrt(1 - rho ** 2)
+        assert np.mean(reported) == pytest.approx(closed, rel=0.15 if rho else 0.05)
+        assert np.mean(reported) == pytest.approx(np.std(estimates), rel=0.15)
+        if rho:
+            assert np.mean(iid) < closed / 2.5
+
+
 def test_alias_lead_uncertainty_against_its_closed_form():
     """lead_uncertainty: the standard error of RSS(a) - RSS(b) for two fits of the same
     rows. Two independent unit-white residuals: d = a^2 - b^2 has variance 2 + 2, so the

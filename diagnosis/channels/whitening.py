@@ -24,6 +24,9 @@ class Channel:
     # Rows that decide which candidates are accepted (an inner split of the fitting
     # data, disjoint from `fit`); None: the complement of fit.
     select: np.ndarray | None = None
+    # Residual columns per time row (rows are flattened time-major: row // columns is the
+    # sample): the uncertainty counts the serial correlation along time.
+    columns: int = 1
 
 
 @dc.dataclass
@@ -85,7 +88,8 @@ def make_channel(name, residual_2d, fit_rows, select_rows, units):
     select = None
     if select_rows is not None:
         select = np.repeat(select_rows[:, None], residual_2d.shape[1], axis=1).ravel()
-    return Channel(name, white, fit, scale, units, select=select), scales
+    return Channel(name, white, fit, scale, units, select=select,
+                   columns=residual_2d.shape[1]), scales
 
 
 def candidates(channel_name, ctx, scales):
