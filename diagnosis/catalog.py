@@ -324,6 +324,39 @@ def _friction_signatures(ctx: DynamicsContext):
     return out
 
 
+def _friction_scale_signatures(ctx: DynamicsContext):
+    """The whole map of a joint scaled, tau_f -> (1 + s) tau_f (grease temperature, wear:
+    every level moves together): one parameter where the four-level form has four, so a
+    change of a few per cent is not lost to the four-parameter penalty. Same entry, same
+    key: the selection keeps whichever of the two fits a joint better."""
+    from cornerlab.diagnosis.channels.dynamics import belief_friction
+
+    if not ctx.friction_belief.friction:
+        return []
+    n = ctx.belief.num_joints
+    tau_f = _interval_mean(belief_friction(ctx.friction_belief, ctx.v))
+    out = []
+    for j in range(1, n + 1):
+        if not np.any(tau_f[:, j - 1]):
+            continue
+        X = np.zeros((len(ctx.v), n, 1))
+        X[:, j - 1, 0] = tau_f[:, j - 1]
+        out.append(Signature(j, ["relative_level_change"], X, _apply_friction_scale(j),
+                             _named(["relative_level_change"]), lower=np.array([-1.0]),
+                             upper=np.array([INF]),
+                             bound_words=("friction levels < 0",)))
+    return out
+
+
+def _apply_friction_scale(joint):
+    def apply(model, p):
+        f = model.friction[joint - 1]
+        for name in FRICTION_FIELDS:
+            setattr(f, name, max(0.0, getattr(f, name) * (1.0 + float(p[0]))))
+
+    return apply
+
+
 def _describe_friction(levels):
     fc = levels["coulomb_pos"] + levels["coulomb_neg"]
 
@@ -367,7 +400,8 @@ register(Entry(
     params=(Param("coulomb_pos", "N m", 0.0), Param("coulomb_neg", "N m", 0.0),
             Param("viscous_pos", "N m s/rad", 0.0), Param("viscous_neg", "N m s/rad", 0.0)),
     draw=_drawer([1, 2, 3], 0.4, 1.0, make=lambda j, m: HiddenEffect("friction", j, m)),
-    apply_hidden=_hide_friction, signatures={"dynamics": _friction_signatures}, prior=3.0,
+    apply_hidden=_hide_friction, signatures={"dynamics": lambda ctx: (
+        _friction_signatures(ctx) + _friction_scale_signatures(ctx))}, prior=3.0,
     separated_by=lambda j: f"run joint {j} at several constant speeds in both directions",
     text="the joint's friction levels differ from the belief's map"))
 

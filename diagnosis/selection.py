@@ -263,6 +263,13 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
             t for t in trials if t[1].effect != "delay" and (
                 t[0] - trials[0][0] <= tol or t[0] - trials[0][0] <= config.alias_sigmas
                 * lead_uncertainty(t[2][fit], res_new[fit]))]
+        # Two forms of one effect on one joint (friction's four levels and its scale)
+        # share a key: the better fit stands for it, they are not aliases.
+        best_of_key = {}
+        for t in group:
+            if t[1].key not in best_of_key or t[0] < best_of_key[t[1].key][0]:
+                best_of_key[t[1].key] = t
+        group = list(best_of_key.values())
         if len(group) > 1 and drop >= config.min_bic_drop:
             pick = max(group, key=lambda t: (entry(t[1].effect).prior, -t[0]))
             bic, cand, res_new = pick[:3]

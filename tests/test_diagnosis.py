@@ -100,6 +100,27 @@ def test_hidden_effect_is_found(effect, tmp_path):
     assert not (run / SEALED_NAME).exists() and (run.parent / SEALED_NAME).exists()
 
 
+def test_a_change_of_the_whole_friction_map_is_named_by_its_scale(tmp_path):
+    """Friction 35 % above the map on joint 2 (cold grease), written by the truth library
+    through the robot file (truths/catalog_forms.py), on the 4 s circle: named `friction`
+    on joint 2 by its one-parameter scale form (the four-level form pays four parameters
+    for the same curve), the change within 2 sigma. (The sweep measures the rates; a
+    change of 20 % on a 3 s run is below what the torque log's noise lets either form
+    name.)"""
+    from cornerlab.truths.library import Truth
+    from cornerlab.truths.twin import make_truth_run
+
+    run = make_truth_run("circle", Truth("friction", 2, 0.35), tmp_path / "t", seed=3,
+                         experiment_config=ExperimentConfig(duration=3.0))
+    report = diagnose([run], tmp_path / "d", progress=False, plots=False)
+    assert named(report) == {("friction", 2)}, report["causes"]
+    cause = report["causes"][0]
+    assert set(cause["parameters"]) == {"relative_level_change"}, cause["parameters"]
+    got = cause["parameters"]["relative_level_change"]
+    sigma = cause["uncertainty"]["relative_level_change"]
+    assert abs(got - 0.35) <= 2 * sigma, (got, sigma)
+
+
 def test_null_case_claims_nothing(tmp_path):
     run, report = lab_case(tmp_path, "sine", [], seed=7)
     assert report["causes"] == []
