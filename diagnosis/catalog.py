@@ -145,17 +145,20 @@ def verified_in(effect, channel=None) -> tuple:
     """The replay channels where a fitted candidate must gain: its shows_in; for a gear
     effect found by link encoders also the motor encoders (a drive that closes its
     position loop on the link encoder holds the link reading, and the offset or the
-    deflection moves the motor instead)."""
+    deflection moves the motor instead); for one found in the replayed encoders, those."""
     if channel == "link":
         return ("link", "encoder")
+    if channel == "encoder":
+        return ("encoder",)
     return (entry(effect).shows_in,)
 
 
 def shows_in(effect, channel=None) -> str:
     """The replay channel a fitted candidate shows in: a gear effect found by link
-    encoders shows in the link channel, otherwise the entry's."""
-    if channel == "link":
-        return "link"
+    encoders shows in the link channel, one found in the replayed encoders in those,
+    otherwise the entry's."""
+    if channel in ("link", "encoder"):
+        return channel
     return entry(effect).shows_in
 
 
@@ -234,6 +237,23 @@ class CameraContext:
     # (M, 3) the tool's velocity by the encoders, on rows whose camera shares the axis
     # clock (0 on own-clock rows, where a time shift is the clock's nuisance offset).
     tool_velocity_shared_clock: np.ndarray | None = None
+
+
+@dc.dataclass
+class EncoderContext:
+    """The replayed encoders (diagnosis/channels/encoder.py): a signature is the replay's
+    sensitivity to a parameter, by one replay of the model with the parameter stepped."""
+
+    belief: object  # the model the residual is of (the belief with the causes so far)
+    joints: list  # 1-based joints whose encoder residual stands above its noise
+    replayed: np.ndarray  # (N, n) the model's replayed encoders, stacked over the runs
+    replay: object  # callable(model) -> (N, n) replayed encoders of `model`, stacked
+
+    def sensitivity(self, change, step):
+        """d replayed encoders / d p at p = 0 for change(model, p), (N, n)."""
+        model = self.belief.copy()
+        change(model, step)
+        return (self.replay(model) - self.replayed) / step
 
 
 @dc.dataclass
@@ -357,6 +377,27 @@ def _apply_friction_scale(joint):
     return apply
 
 
+# The step of the friction scale the encoder channel's sensitivity is replayed with.
+FRICTION_SCALE_STEP = 0.1
+
+
+def _friction_scale_encoder(ctx: EncoderContext):
+    """The friction scale seen through the closed loop: a torque the model lacks moves the
+    encoders by what the position loop lets through (1e-5 rad for 0.1 N m), far above
+    their quantization, where the torque log's noise hides it. One replay per joint."""
+    out = []
+    for j in ctx.joints:
+        f = ctx.belief.friction[j - 1] if ctx.belief.friction else None
+        if f is None or not any(getattr(f, name) for name in FRICTION_FIELDS):
+            continue
+        apply = _apply_friction_scale(j)
+        X = ctx.sensitivity(lambda model, p, a=apply: a(model, [p]), FRICTION_SCALE_STEP)
+        out.append(Signature(j, ["relative_level_change"], X[:, :, None], apply,
+                             _named(["relative_level_change"]), lower=np.array([-1.0]),
+                             upper=np.array([INF]), bound_words=("friction levels < 0",)))
+    return out
+
+
 def _describe_friction(levels):
     fc = levels["coulomb_pos"] + levels["coulomb_neg"]
 
@@ -396,12 +437,13 @@ def _hide_friction(robot, hidden, axis_config):
 
 
 register(Entry(
-    name="friction", channels=("dynamics",), shows_in="torque",
+    name="friction", channels=("dynamics", "encoder"), shows_in="torque",
     params=(Param("coulomb_pos", "N m", 0.0), Param("coulomb_neg", "N m", 0.0),
             Param("viscous_pos", "N m s/rad", 0.0), Param("viscous_neg", "N m s/rad", 0.0)),
     draw=_drawer([1, 2, 3], 0.4, 1.0, make=lambda j, m: HiddenEffect("friction", j, m)),
     apply_hidden=_hide_friction, signatures={"dynamics": lambda ctx: (
-        _friction_signatures(ctx) + _friction_scale_signatures(ctx))}, prior=3.0,
+        _friction_signatures(ctx) + _friction_scale_signatures(ctx)),
+        "encoder": _friction_scale_encoder}, prior=3.0,
     separated_by=lambda j: f"run joint {j} at several constant speeds in both directions",
     text="the joint's friction levels differ from the belief's map"))
 

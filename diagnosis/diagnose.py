@@ -185,6 +185,8 @@ def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=Non
 
             verified = rescue_rejected(runs, signals, belief, verified, nominal_res,
                                        replay_all, verification)
+        verified = _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all,
+                                  verification, round_selection, logs, aliases, rejected)
         dropped_before += verified.dropped
         # A cause the replay rejected may have taken the place of the right one in its
         # channel (an alias that fits the linear signature but not the simulation):
@@ -202,6 +204,35 @@ def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=Non
             rejected.append({"effect": f.candidate.effect, "joint": f.candidate.joint,
                              "channel": f.candidate.channel, "reason": reason})
     return CoreResult(verified.kept, verified, aliases, rejected, logs, nominal_res)
+
+
+def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, verification,
+                   selection, logs, aliases, rejected):
+    """What the verified model still leaves in the encoders, fitted through the closed
+    loop (diagnosis/channels/encoder.py), and then every cause verified again with it.
+    Joints whose friction is already named are not tried again."""
+    from cornerlab.diagnosis.channels.encoder import build_encoder_channel
+    from cornerlab.diagnosis.selection import select_channel
+
+    named = {f.candidate.joint for f in verified.kept if f.candidate.effect == "friction"}
+    built = build_encoder_channel(signals, verified.model, verified.residuals, replay_all,
+                                  skip_joints=named)
+    if built is None:
+        return verified
+    exclude = set(selection.exclude) | {f.candidate.key for f in verified.kept}
+    out = select_channel(built[0], built[1], dc.replace(selection, exclude=frozenset(exclude)))
+    logs["encoder"] = [{"candidate": c, "bic_drop": float(b), "selection_gain": float(g)}
+                       for c, b, g in out.log]
+    aliases.extend(out.aliases)
+    rejected.extend({"effect": r["candidate"].effect, "joint": r["candidate"].joint,
+                     "channel": r["candidate"].channel, "reason": r["reason"]}
+                    for r in out.rejected)
+    if not out.effects:
+        return verified
+    again = _verify(runs, signals, belief, verified.kept + out.effects, nominal_res,
+                    replay_all, verification)
+    again.dropped = verified.dropped + again.dropped
+    return again
 
 
 # Selections run again after the replay rejects a cause (each without the rejected).

@@ -121,6 +121,44 @@ def test_a_change_of_the_whole_friction_map_is_named_by_its_scale(tmp_path):
     assert abs(got - 0.35) <= 2 * sigma, (got, sigma)
 
 
+def test_warm_up_friction_is_named_through_the_closed_loop(tmp_path):
+    """Friction warming up (the truth library's WarmUpFriction: -20 % over 10 minutes,
+    here 200 s into it, about -13 % on joint 1) on a 3 s constant-velocity run: a change
+    the torque log's noise hides from the dynamics channel, but the position loop turns
+    it into encoder errors ten times their quantization. Named `friction` on joint 1 by
+    the encoder channel (its replayed sensitivity), the mid-run change within 2 sigma
+    and half the truth's own drift over the run."""
+    from cornerlab.truths.library import Truth
+    from cornerlab.truths.torques import warm_up_factor
+    from cornerlab.truths.twin import make_truth_run
+
+    elapsed = 200.0
+    run = make_truth_run("constant-velocity", Truth("warm_up_friction", 1, elapsed),
+                         tmp_path / "t", seed=171,
+                         experiment_config=ExperimentConfig(duration=3.0))
+    report = diagnose([run], tmp_path / "d", progress=False, plots=False)
+    assert named(report) == {("friction", 1)}, report["causes"]
+    cause = report["causes"][0]
+    assert cause["channel"] == "encoder", cause
+    sealed = json.loads((tmp_path / "t" / "truth.sealed.json").read_text())
+    expected = sealed["truth"]["expected"]["relative_level_change"]  # w at mid-run - 1
+    # The truth itself drifts during the run: half its change over the run is allowed
+    # beside 2 sigma (the encoders fix the average to 0.05 %).
+    duration = float(run_duration(run))
+    drift = abs(warm_up_factor(elapsed + duration) - warm_up_factor(elapsed))
+    assert -0.15 < expected < -0.1
+    got = cause["parameters"]["relative_level_change"]
+    sigma = cause["uncertainty"]["relative_level_change"]
+    assert abs(got - expected) <= 2 * sigma + drift / 2, (got, expected, sigma, drift)
+
+
+def run_duration(run):
+    from cornerlab.runs.run_format import read_run
+
+    t = read_run(run).t
+    return t[-1] - t[0]
+
+
 def test_null_case_claims_nothing(tmp_path):
     run, report = lab_case(tmp_path, "sine", [], seed=7)
     assert report["causes"] == []

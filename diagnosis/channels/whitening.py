@@ -61,7 +61,8 @@ def robust_sigma(x):
 
 
 # Below these a residual is numerics, not measurement (joint side N m, camera m).
-ABSOLUTE_FLOOR = {"controller": 1e-3, "dynamics": 1e-2, "camera": 1e-6, "link": 1e-7}
+ABSOLUTE_FLOOR = {"controller": 1e-3, "dynamics": 1e-2, "camera": 1e-6, "link": 1e-7,
+                  "encoder": 1e-7}
 
 
 def whiten(residual_2d, fit_rows, floor_fraction=0.02, absolute_floor=1e-12):

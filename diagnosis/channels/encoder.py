@@ -1,0 +1,50 @@
+"""The encoder channel: the measured motor encoders minus the replay of the model verified
+so far (diagnosis/replay.py). Unlike the other channels it needs the closed loop: the
+position loop is a sensor. A torque the model lacks (friction a few per cent off) moves
+the encoders by what the loop lets through, about 1e-5 rad for 0.1 N m, far above their
+quantization, while the torque log's noise (0.3-0.7 N m) hides it from the dynamics
+channel. A signature is the replay's sensitivity to a parameter (one replay each,
+catalog.EncoderContext), so the channel is built only on joints whose encoder residual
+stands above `SIGNIFICANT_RATIO` times its noise on the fitting rows (at most
+`MAX_JOINTS`, the largest).
+"""
+
+import numpy as np
+
+from cornerlab.diagnosis.channels.whitening import candidates, make_channel, stacked_rows
+
+# Encoder residual RMS over its noise (fitting rows) that makes a joint worth replays,
+# and the most joints tried (the largest ratios: each costs a replay of every run).
+SIGNIFICANT_RATIO = 4.0
+MAX_JOINTS = 3
+
+
+def _stack(signals, residuals, field):
+    return np.vstack([getattr(res, field)[:len(sig.t)] for sig, res in
+                      zip(signals, residuals, strict=True)])
+
+
+def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=()):
+    """(Channel, candidates) of the encoders' residual of `model` (`residuals`: its
+    Residuals per run; replay_all(model) -> Residuals per run), or None when no joint
+    outside `skip_joints` (1-based) stands above its noise."""
+    from cornerlab.diagnosis.catalog import EncoderContext
+
+    if any(len(res.t) != len(sig.t) for sig, res in zip(signals, residuals, strict=True)):
+        return None  # a replay shorter than its run: nothing to compare row by row
+    r = _stack(signals, residuals, "encoder")
+    fit_rows = stacked_rows(signals, "fit")
+    chan, scales = make_channel("encoder", r, fit_rows, stacked_rows(signals, "select"), "rad")
+    ratio = np.sqrt(np.mean(r[fit_rows] ** 2, axis=0)) / scales
+    joints = [j + 1 for j in np.argsort(-ratio)
+              if ratio[j] > SIGNIFICANT_RATIO and j + 1 not in skip_joints][:MAX_JOINTS]
+    if not joints:
+        return None
+    measured = np.vstack([sig.q for sig in signals])
+    replayed = measured - r
+
+    def replay(changed):
+        return measured - _stack(signals, replay_all(changed), "encoder")
+
+    ctx = EncoderContext(belief=model, joints=joints, replayed=replayed, replay=replay)
+    return chan, candidates("encoder", ctx, scales)
