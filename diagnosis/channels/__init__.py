@@ -5,6 +5,9 @@ with no closed-loop simulation. One module per channel, plus the whitening:
   dynamics    the applied torque must balance the belief's inverse dynamics + friction;
   camera      the camera must see the belief's forward kinematics of the encoders;
   link        link minus motor encoder, where link encoders exist;
+  encoder     the one channel that replays: the measured encoders minus the replay of the
+              model verified so far, with the replay's sensitivities as signatures (the
+              closed loop as a sensor; diagnose._encoder_stage);
   whitening   per joint/axis noise levels, Channel and Candidate.
 
 Which effects are fitted in a channel, and how, is the catalog's (diagnosis/catalog.py).
