@@ -361,11 +361,14 @@ def _friction_scale_signatures(ctx: DynamicsContext):
             continue
         X = np.zeros((len(ctx.v), n, 1))
         X[:, j - 1, 0] = tau_f[:, j - 1]
-        out.append(Signature(j, ["relative_level_change"], X, _apply_friction_scale(j),
-                             _named(["relative_level_change"]), lower=np.array([-1.0]),
-                             upper=np.array([INF]),
-                             bound_words=("friction levels < 0",)))
+        out.append(_friction_scale_signature(j, X))
     return out
+
+
+def _friction_scale_signature(joint, X):
+    return Signature(joint, ["relative_level_change"], X, _apply_friction_scale(joint),
+                     _named(["relative_level_change"]), lower=np.array([-1.0]),
+                     upper=np.array([INF]), bound_words=("friction levels < 0",))
 
 
 def _apply_friction_scale(joint):
@@ -392,9 +395,7 @@ def _friction_scale_encoder(ctx: EncoderContext):
             continue
         apply = _apply_friction_scale(j)
         X = ctx.sensitivity(lambda model, p, a=apply: a(model, [p]), FRICTION_SCALE_STEP)
-        out.append(Signature(j, ["relative_level_change"], X[:, :, None], apply,
-                             _named(["relative_level_change"]), lower=np.array([-1.0]),
-                             upper=np.array([INF]), bound_words=("friction levels < 0",)))
+        out.append(_friction_scale_signature(j, X[:, :, None]))
     return out
 
 
@@ -431,9 +432,7 @@ def _apply_friction(joint):
 
 
 def _hide_friction(robot, hidden, axis_config):
-    f = robot.friction[hidden.joint - 1]
-    for name in FRICTION_FIELDS:
-        setattr(f, name, getattr(f, name) * (1.0 + hidden.magnitude))
+    _apply_friction_scale(hidden.joint)(robot, [hidden.magnitude])
 
 
 register(Entry(
@@ -652,6 +651,7 @@ register(Entry(
     signatures={"controller": _delay_signatures}, prior=2.0,
     separated_by=lambda j: "a fast reference step on one joint (dead time before any response)",
     text="extra dead time in the drive's reference path"))
+
 
 def _encoder_delay_camera(ctx: CameraContext):
     """The encoders read the motion of d seconds ago: the camera sees the tool where the

@@ -219,8 +219,7 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
                                   skip_joints=named)
     if built is None:
         return verified
-    exclude = set(selection.exclude) | {f.candidate.key for f in verified.kept}
-    out = select_channel(built[0], built[1], dc.replace(selection, exclude=frozenset(exclude)))
+    out = select_channel(built[0], built[1], selection)
     logs["encoder"] = [{"candidate": c, "bic_drop": float(b), "selection_gain": float(g)}
                        for c, b, g in out.log]
     aliases.extend(out.aliases)
