@@ -7,7 +7,7 @@
    results file via figures/results_file.write_results.
 
 Usage: python benchmarks/detection_sweep.py [--cases 300] [--scaling 40] [--seed 0]
-       [--out out/bench_detection] [--resume] [--part both|scaling|sweep]
+       [--out out/bench_detection] [--resume] [--part both|scaling|sweep] [--name NAME]
 --part scaling / sweep runs one part and keeps the other part's figures already in the
 results file (the scale-out in its own folder OUT/scaling then).
 The machine's load average is recorded next to the wall times: on a shared machine the
@@ -42,6 +42,9 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=Path("out/bench_detection"))
     parser.add_argument("--resume", action="store_true", help="continue a killed benchmark")
     parser.add_argument("--part", choices=("both", "scaling", "sweep"), default="both")
+    parser.add_argument("--name", default="detection_sweep",
+                        help="results file docs/results/NAME.json (e.g. detection_sweep_seed1 "
+                             "for a sweep of other seeds: cases no rule was set on)")
     args = parser.parse_args(argv)
     if not 0 <= args.scaling <= args.cases:
         parser.error(f"--scaling {args.scaling} must lie in [0, --cases {args.cases}]")
@@ -49,8 +52,8 @@ def main(argv=None):
     from cornerlab.figures.results_file import RESULTS_DIR, command_line, read_results
 
     results = {}
-    if args.part != "both" and (RESULTS_DIR / "detection_sweep.json").exists():
-        results = read_results("detection_sweep")["results"]
+    if args.part != "both" and (RESULTS_DIR / f"{args.name}.json").exists():
+        results = read_results(args.name)["results"]
     scaling = args.scaling if args.part != "sweep" else 0
     if scaling:
         small = DetectionSweepConfig(cases=scaling, seed=args.seed)
@@ -68,7 +71,7 @@ def main(argv=None):
             "load_average_at_start": {"1_worker": load_one, "2_workers": load_two},
             "cores": os.cpu_count(), "command": command_line()}
     if args.part == "scaling":
-        path = write_results("detection_sweep", results)
+        path = write_results(args.name, results)
         print(json.dumps({"results": str(path), "scaling": results["scaling"]}, indent=2))
         return
     config = DetectionSweepConfig(cases=args.cases, seed=args.seed)
@@ -86,7 +89,7 @@ def main(argv=None):
     results["sweep"]["wall_seconds"] = total
     results["sweep"]["load_average_at_start"] = load
     results["sweep"]["command"] = command_line()
-    path = write_results("detection_sweep", results)
+    path = write_results(args.name, results)
     print(json.dumps({"results": str(path), **{k: results["sweep"][k] for k in keep[:14]},
                       "wall_seconds": total, "scaling": results.get("scaling")}, indent=2,
                      default=str))

@@ -230,7 +230,17 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
         return verified
     again = _verify(runs, signals, belief, verified.kept + out.effects, nominal_res,
                     replay_all, verification)
-    again.dropped = verified.dropped + again.dropped
+    added = {id(f) for f in out.effects}
+    # A closed-loop cause the replay rejects is reported, and the earlier causes stand:
+    # it does not send the channels to select again without its key.
+    for f, reason in again.dropped:
+        if id(f) in added:
+            rejected.append({"effect": f.candidate.effect, "joint": f.candidate.joint,
+                             "channel": f.candidate.channel, "reason": reason})
+    if not any(id(f) in added for f in again.kept) and all(
+            id(f) in added for f, _ in again.dropped):
+        return verified
+    again.dropped = verified.dropped + [(f, r) for f, r in again.dropped if id(f) not in added]
     return again
 
 

@@ -27,6 +27,12 @@ WORSE_NOISE_SHARE = 0.1
 @dc.dataclass
 class VerificationConfig:
     min_contribution: float = 0.02
+    # A cause found in the replayed encoders (the encoder channel, fitted to what the
+    # verified model left) must be what is left: explain at least half of its joint's
+    # encoder residual. A partial projection of something else onto its sensitivity
+    # (an imperfect fit of another cause) explains less. Set after the 2026-12-21 sweep
+    # of seed 0 showed both kinds; the seed-1 sweep is the check on new cases.
+    min_closed_loop_contribution: float = 0.5
 
 
 def rows_of(sig, res, which):
@@ -174,12 +180,13 @@ def verify_by_replay(runs, signals, belief, fitted, nominal_res, replay_all,
             ch = max(channels, key=lambda c: own[key][c]) if channels else \
                 verified_in(f.candidate.effect, f.candidate.channel)[0]
             gain = own[key].get(ch)
-            if gain is None or gain < config.min_contribution:
+            needed = (config.min_closed_loop_contribution if f.candidate.channel == "encoder"
+                      else config.min_contribution)
+            if gain is None or gain < needed:
                 where = f"joint {f.candidate.joint}'s " if f.candidate.joint else "the "
                 verdicts.append((gain if gain is not None else -np.inf, f,
                                  f"rejected by replay: gains {_pct(gain)} in {where}{ch} channel "
-                                 f"on the selection data (needs >= "
-                                 f"{config.min_contribution:.0%})"))
+                                 f"on the selection data (needs >= {needed:.0%})"))
                 continue
             for c in rms_all:
                 if worse(c, rms_all[c], without[key][c], noise):
