@@ -249,11 +249,21 @@ class EncoderContext:
     replayed: np.ndarray  # (N, n) the model's replayed encoders, stacked over the runs
     replay: object  # callable(model) -> (N, n) replayed encoders of `model`, stacked
 
-    def sensitivity(self, change, step):
-        """d replayed encoders / d p at p = 0 for change(model, p), (N, n)."""
+    def own_joint_sensitivities(self, changes, step):
+        """{joint: (N, n)} d replayed encoders / d p at p = 0 for each joint's
+        changes[joint](model, p), from ONE replay with every change stepped at once: a
+        joint's signature keeps its own encoder's column (what another joint's change
+        does to it through the arm's coupling is left to the verification's replays)."""
         model = self.belief.copy()
-        change(model, step)
-        return (self.replay(model) - self.replayed) / step
+        for change in changes.values():
+            change(model, step)
+        delta = (self.replay(model) - self.replayed) / step
+        out = {}
+        for j in changes:
+            X = np.zeros_like(delta)
+            X[:, j - 1] = delta[:, j - 1]
+            out[j] = X
+        return out
 
 
 @dc.dataclass
@@ -387,16 +397,17 @@ FRICTION_SCALE_STEP = 0.1
 def _friction_scale_encoder(ctx: EncoderContext):
     """The friction scale seen through the closed loop: a torque the model lacks moves the
     encoders by what the position loop lets through (1e-5 rad for 0.1 N m), far above
-    their quantization, where the torque log's noise hides it. One replay per joint."""
-    out = []
+    their quantization, where the torque log's noise hides it. One replay for all joints."""
+    changes = {}
     for j in ctx.joints:
         f = ctx.belief.friction[j - 1] if ctx.belief.friction else None
-        if f is None or not any(getattr(f, name) for name in FRICTION_FIELDS):
-            continue
-        apply = _apply_friction_scale(j)
-        X = ctx.sensitivity(lambda model, p, a=apply: a(model, [p]), FRICTION_SCALE_STEP)
-        out.append(_friction_scale_signature(j, X[:, :, None]))
-    return out
+        if f is not None and any(getattr(f, name) for name in FRICTION_FIELDS):
+            apply = _apply_friction_scale(j)
+            changes[j] = lambda model, p, a=apply: a(model, [p])
+    if not changes:
+        return []
+    X = ctx.own_joint_sensitivities(changes, FRICTION_SCALE_STEP)
+    return [_friction_scale_signature(j, X[j][:, :, None]) for j in changes]
 
 
 def _describe_friction(levels):

@@ -210,11 +210,13 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
                    selection, logs, aliases, rejected):
     """What the verified model still leaves in the encoders, fitted through the closed
     loop (diagnosis/channels/encoder.py), and then every cause verified again with it.
-    Joints whose friction is already named are not tried again."""
+    Only joints the other channels left without a cause: on a joint with one, what its
+    encoders keep is mostly that cause's imperfect linear fit, which a closed-loop
+    signature would partly absorb."""
     from cornerlab.diagnosis.channels.encoder import build_encoder_channel
     from cornerlab.diagnosis.selection import select_channel
 
-    named = {f.candidate.joint for f in verified.kept if f.candidate.effect == "friction"}
+    named = {f.candidate.joint for f in verified.kept if f.candidate.joint is not None}
     built = build_encoder_channel(signals, verified.model, verified.residuals, replay_all,
                                   skip_joints=named)
     if built is None:

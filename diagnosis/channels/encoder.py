@@ -3,10 +3,10 @@ so far (diagnosis/replay.py). Unlike the other channels it needs the closed loop
 position loop is a sensor. A torque the model lacks (friction a few per cent off) moves
 the encoders by what the loop lets through, about 1e-5 rad for 0.1 N m, far above their
 quantization, while the torque log's noise (0.3-0.7 N m) hides it from the dynamics
-channel. A signature is the replay's sensitivity to a parameter (one replay each,
-catalog.EncoderContext), so the channel is built only on joints whose encoder residual
-stands above `SIGNIFICANT_RATIO` times its noise on the fitting rows (at most
-`MAX_JOINTS`, the largest).
+channel. A signature is the replay's sensitivity to a parameter (one replay for all
+joints' candidates, catalog.EncoderContext), so the channel is built only on joints
+whose encoder residual stands above `SIGNIFICANT_RATIO` times its noise on the fitting
+rows (at most `MAX_JOINTS`, the largest).
 """
 
 import numpy as np
@@ -14,7 +14,7 @@ import numpy as np
 from cornerlab.diagnosis.channels.whitening import candidates, make_channel, stacked_rows
 
 # Encoder residual RMS over its noise (fitting rows) that makes a joint worth replays,
-# and the most joints tried (the largest ratios: each costs a replay of every run).
+# and the most joints tried (the largest ratios).
 SIGNIFICANT_RATIO = 4.0
 MAX_JOINTS = 3
 
