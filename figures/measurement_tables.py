@@ -89,8 +89,9 @@ def _detection_sweep(r: dict) -> str:
              f"{_s(sweep['median_case_seconds'], 0)} on {sweep['workers']} {sweep['engine']} "
              "workers.") if sc else ""
     if sweep.get("wall_seconds"):
-        scale += (f" All {sweep['cases']} cases on {sweep['workers']} workers: "
-                  f"{_s(sweep['wall_seconds'], 0)} (goal ≤ 15 min).")
+        scale += ("\n\n" if not scale else " ") + (
+            f"All {sweep['cases']} cases on {sweep['workers']} workers: "
+            f"{_s(sweep['wall_seconds'], 0)} (goal ≤ 15 min).")
     return table + scale
 
 
