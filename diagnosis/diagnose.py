@@ -230,8 +230,9 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
                     for r in out.rejected)
     if not out.effects:
         return verified
+    # The verified model's replay is the new causes' leave-one-out: not replayed again.
     again = _verify(runs, signals, belief, verified.kept + out.effects, nominal_res,
-                    replay_all, verification)
+                    replay_all, verification, known=verified)
     added = {id(f) for f in out.effects}
     # A closed-loop cause the replay rejects is reported, and the earlier causes stand:
     # it does not send the channels to select again without its key.
@@ -250,12 +251,13 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
 SELECTION_ROUNDS_AFTER_REJECTION = 2
 
 
-def _verify(runs, signals, belief, fitted, nominal_res, replay_all, verification):
+def _verify(runs, signals, belief, fitted, nominal_res, replay_all, verification,
+            known=None):
     from cornerlab.diagnosis.verification import Verified, verify_by_replay
 
     try:
         return verify_by_replay(runs, signals, belief, fitted, nominal_res, replay_all,
-                                verification)
+                                verification, known=known)
     except ReplayStopped as err:
         # The extended model cannot even be simulated on these runs: nothing is named.
         return Verified([], [(f, f"rejected by replay: the extended model's replay "

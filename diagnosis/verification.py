@@ -138,8 +138,10 @@ class Verified:
 
 
 def verify_by_replay(runs, signals, belief, fitted, nominal_res, replay_all,
-                     config: VerificationConfig | None = None, progress=None) -> Verified:
-    """replay_all(model) -> [Residuals] per run (raises when a replay stops)."""
+                     config: VerificationConfig | None = None, progress=None,
+                     known: Verified | None = None) -> Verified:
+    """replay_all(model) -> [Residuals] per run (raises when a replay stops). known: an
+    earlier verification of some of these causes, whose model's replay is reused."""
     from cornerlab.diagnosis.catalog import verified_in
 
     config = config or VerificationConfig()
@@ -148,6 +150,8 @@ def verify_by_replay(runs, signals, belief, fitted, nominal_res, replay_all,
     noise = channel_noise(nominal_res)
     cache = {(): nominal_res}  # replays by the set of causes (a round's model is often
     # the previous round's leave-one-out model)
+    if known is not None and known.kept:
+        cache[tuple(sorted(id(g) for g in known.kept))] = known.residuals
 
     def replay(causes):
         key = tuple(sorted(id(g) for g in causes))
