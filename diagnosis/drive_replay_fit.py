@@ -5,15 +5,20 @@ where the integrator's share is small beside the torque noise on a run that trac
 (1-sigma ~10 % on axis 2 of a 3 s sine). The encoders see the same gains through the
 closed loop far above their resolution, so the gains are refined on the encoder
 residual of the replay: scipy's bounded least squares over replays, on the fitting rows
-only, each gain held within the tolerance band around its default (DRIVE_TOLERANCE) and
-within 2 sigma of the torque log's estimate. A gain beyond the band stays a cause for
-the catalog (`hidden_integrator`).
+only, with the Jacobian taken once at the start (the chord method, as in refinement.py:
+one replay per refined joint once, then one per iteration), each gain held within the
+tolerance band around its default (DRIVE_TOLERANCE) and within 2 sigma of the torque
+log's estimate. A gain beyond the band stays a cause for the catalog
+(`hidden_integrator`, which the encoder channel also fits through the closed loop).
 """
 
 import numpy as np
 
-# Replays the refinement may spend (a 2-point Jacobian costs one per refined joint).
-MAX_REPLAYS = 12
+# Iterations the refinement may spend, one replay each (the chord Jacobian costs one
+# replay per refined joint once, at the start).
+MAX_ITERATIONS = 8
+# Forward-difference step of the chord Jacobian, in units of the gain's default.
+DIFF_STEP = 0.02
 # A refined gain within this share of its interval's width from a bound is "at the bound".
 BOUND_SHARE = 0.02
 
@@ -79,21 +84,42 @@ def refine_hidden_ki(runs, signals, belief, estimate, nuisance, defaults, *, rep
         return np.concatenate([r.encoder[~r.holdout].ravel() for r in res])
 
     from cornerlab.diagnosis.diagnose import ReplayStopped
+    from cornerlab.diagnosis.refinement import chord_jacobian
+
+    # In units of the defaults: the chord's step and the solver's trust region alike.
+    scale = defaults[joints]
+    lo_z, hi_z = lo / scale, hi / scale
+    # least_squares wants a strictly feasible start.
+    eps = 1e-9 * (hi_z - lo_z)
+    z0 = np.clip(x0 / scale, lo_z + eps, hi_z - eps)
+
+    start = {}
+
+    def scaled_residual(z):
+        # The start's residual is the chord's f0 and the solver's first evaluation.
+        if start and np.array_equal(z, start["z"]):
+            return start["f"]
+        return encoder_residual(z * scale)
 
     try:
-        fit = least_squares(encoder_residual, x0, bounds=(lo, hi), x_scale=defaults[joints],
-                            diff_step=0.02, max_nfev=MAX_REPLAYS)
+        start.update(z=z0.copy(), f=scaled_residual(z0))
+        f0 = start["f"]
+        jacobian = chord_jacobian(scaled_residual, z0, f0, lo_z, hi_z, DIFF_STEP)
+        fit = least_squares(scaled_residual, z0, jac=jacobian, bounds=(lo_z, hi_z),
+                            max_nfev=MAX_ITERATIONS)
     except ReplayStopped as err:
         return nuisance, f"not refined: a trial replay stopped ({err})"
     # A gain the encoders push onto its bound is not the drive's: the residual carries
     # something the band cannot hold (a friction change, a cause to come). That joint
     # keeps the torque log's estimate and the catalog sees the rest.
-    at_bound = np.minimum(fit.x - lo, hi - fit.x) <= BOUND_SHARE * (hi - lo)
-    x = np.where(at_bound, np.clip(est[free], lo, hi), fit.x)  # free joints: lo < hi
+    fitted = fit.x * scale
+    at_bound = np.minimum(fitted - lo, hi - fitted) <= BOUND_SHARE * (hi - lo)
+    x = np.where(at_bound, np.clip(est[free], lo, hi), fitted)  # free joints: lo < hi
     refined = drive_with(x)
     kept = [j + 1 for j, b in zip(joints, at_bound, strict=True) if b]
+    replays = len(joints) + fit.nfev  # the start counted once
     note = (f"hidden gains of joints {[j + 1 for j in joints]} refined by "
-            f"{fit.nfev} replays on the encoders' fitting rows")
+            f"{replays} replays on the encoders' fitting rows")
     if kept:
         note += f"; joints {kept} kept the torque log's estimate (the refinement ran to its bound)"
     return refined, note

@@ -190,7 +190,7 @@ def refine_causes(runs, signals, belief, kept, linear_residuals, *, config=None,
     z, fz = z0, f0
     budgets = (config.max_iterations, config.max_iterations // 2)[:config.jacobian_rounds]
     for budget in budgets:
-        jacobian = _chord_jacobian(fun, z, fz, lo_z, hi_z, config.diff_step)
+        jacobian = chord_jacobian(fun, z, fz, lo_z, hi_z, config.diff_step)
         sol = least_squares(fun, z, jac=jacobian, bounds=(lo_z, hi_z), max_nfev=budget,
                             method="trf", x_scale=1.0)
         if np.array_equal(sol.x, z):
@@ -219,7 +219,7 @@ def refine_causes(runs, signals, belief, kept, linear_residuals, *, config=None,
                    cost0, float(r @ r), channels, bool(sol.success), str(sol.message))
 
 
-def _chord_jacobian(fun, z0, f0, lo, hi, step):
+def chord_jacobian(fun, z0, f0, lo, hi, step):
     """The replay residual's Jacobian by forward differences at the start, kept for every
     iteration (the chord method): n replays once instead of n per iteration. The replay
     responds almost linearly to the causes' parameters over a refinement's steps (the
