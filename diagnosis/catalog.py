@@ -248,6 +248,16 @@ class EncoderContext:
     joints: list  # 1-based joints whose encoder residual stands above its noise
     replayed: np.ndarray  # (N, n) the model's replayed encoders, stacked over the runs
     replay: object  # callable(model) -> (N, n) replayed encoders of `model`, stacked
+    # The hidden integral gains the replay uses (the model's own, else the drive's), and
+    # the 1-based joints where they act (Ki below them on enough samples).
+    hidden_ki: list = dc.field(default_factory=list)
+    hidden_active: tuple = ()
+    # The torque log's estimate of the hidden gains and its 1-sigma (drive_estimation.py;
+    # NaN where not identified): a gain is tried only where the estimate stands 2 sigma
+    # off the replay's (beyond the drive's band, which the drive itself takes), and the
+    # sensitivity is the secant to it, where the gain most likely is.
+    hidden_ki_estimate: list = dc.field(default_factory=list)
+    hidden_ki_sigma: list = dc.field(default_factory=list)
 
     def own_joint_sensitivities(self, changes, step):
         """{joint: (N, n)} d replayed encoders / d p at p = 0 for each joint's
@@ -699,12 +709,65 @@ register(Entry(
                            "the tool leads the encoders by their dead time",
     text="the motor encoders report the position of a few milliseconds ago"))
 
+# How far (in its sigma) the torque log's estimate must stand from the replay's hidden
+# gain for the encoder channel to try that gain.
+HIDDEN_KI_SIGMAS = 2.0
+
+
+def _hidden_steps(ctx: EncoderContext):
+    """{joint: step} of the hidden gains to try: where the torque log puts the gain
+    HIDDEN_KI_SIGMAS off the replay's. Within the drive's band the drive takes the
+    estimate (and the replay refines it), so only a gain beyond the band is tried. The
+    encoders respond to the gain less than linearly (a larger integral gain leaves less
+    error to integrate): a tangent at the band's edge extrapolated to twice it came out
+    11 % low (3.13 for 3.52), so the step is the secant to the estimate."""
+    n = len(ctx.hidden_ki)
+    estimate = list(ctx.hidden_ki_estimate) or [np.nan] * n
+    sigma = list(ctx.hidden_ki_sigma) or [np.nan] * n
+    steps = {}
+    for j in ctx.joints:
+        h, est, sd = ctx.hidden_ki[j - 1], estimate[j - 1], sigma[j - 1]
+        if j in ctx.hidden_active and h > 0 and np.isfinite(est) and np.isfinite(sd) \
+                and abs(est - h) > HIDDEN_KI_SIGMAS * sd:
+            steps[j] = float(est - h)
+    return steps
+
+
+def _hidden_encoder(ctx: EncoderContext):
+    """The hidden integral gain seen through the closed loop: on a run with Ki = 0 its
+    integral torque moves the encoders far above their resolution, where the torque log
+    shows it only ~10 % above its noise (drive_replay_fit.py). One replay for all joints."""
+    hidden = list(ctx.hidden_ki)
+    steps = _hidden_steps(ctx)
+    if not steps:
+        return []
+    changes = {j: (lambda model, p, j=j, s=s: _apply_hidden(j - 1, hidden)(model, [p * s]))
+               for j, s in steps.items()}
+    X = ctx.own_joint_sensitivities(changes, 1.0)
+    out = []
+    for j, s in steps.items():
+        # The replay's gain is the band's edge (the drive takes an estimate beyond it to
+        # the edge), so beyond the band is the estimate's side of it; a fit back inside
+        # is the drive's own gain, mis-read by the torque log (a ripple on its torque).
+        lower, upper = (0.0, INF) if s > 0 else (-hidden[j - 1], 0.0)
+        out.append(Signature(j, ["hidden_ki_delta"], X[j][:, :, None] / s,
+                             _apply_hidden(j - 1, hidden),
+                             lambda p, j=j: {"hidden_ki": float(hidden[j - 1] + p[0])},
+                             lower=np.array([lower]), upper=np.array([upper]),
+                             bound_words=("hidden integral gain back inside the drive's band",)))
+    return out
+
+
 register(Entry(
-    name="hidden_integrator", channels=("controller",), shows_in="torque",
+    # It shows in the encoders: on a Ki = 0 run the loop turns the integral torque into
+    # motion far above the encoders' resolution, while in the torque log it is ~10 % of
+    # the noise (a controller-channel fit the torque replay rejected, gaining -0.5 %).
+    name="hidden_integrator", channels=("controller", "encoder"), shows_in="encoder",
     params=(Param("hidden_ki", "Table 2.1 units", 0.0),),
     draw=_drawer([1, 2, 3], 3.0, 6.0, signed=False,
                  make=lambda j, m: HiddenEffect("hidden_integrator", j, m)),
-    apply_hidden=_hide_integrator, signatures={"controller": _hidden_signatures}, prior=1.5,
+    apply_hidden=_hide_integrator, signatures={"controller": _hidden_signatures,
+                                               "encoder": _hidden_encoder}, prior=1.5,
     separated_by=lambda j: f"hold joint {j} against a constant load with Ki = 0",
     text="the drive's integral gain that stays when Ki = 0 differs from the belief's"))
 

@@ -186,7 +186,8 @@ def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=Non
             verified = rescue_rejected(runs, signals, belief, verified, nominal_res,
                                        replay_all, verification)
         verified = _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all,
-                                  verification, round_selection, logs, aliases, rejected)
+                                  verification, round_selection, logs, aliases, rejected,
+                                  axis_config.hidden_ki, _identified_hidden_ki(drive))
         dropped_before += verified.dropped
         # A cause the replay rejected may have taken the place of the right one in its
         # channel (an alias that fits the linear signature but not the simulation):
@@ -207,18 +208,24 @@ def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=Non
 
 
 def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, verification,
-                   selection, logs, aliases, rejected):
+                   selection, logs, aliases, rejected, drive_hidden_ki=(),
+                   hidden_ki_estimate=((), ())):
     """What the verified model still leaves in the encoders, fitted through the closed
     loop (diagnosis/channels/encoder.py), and then every cause verified again with it.
     Only joints the other channels left without a cause: on a joint with one, what its
     encoders keep is mostly that cause's imperfect linear fit, which a closed-loop
-    signature would partly absorb."""
+    signature would partly absorb. A robot-wide cause in the torques (a payload, a dead
+    time) moves every joint's encoders, so with one named no joint is tried."""
     from cornerlab.diagnosis.channels.encoder import build_encoder_channel
     from cornerlab.diagnosis.selection import select_channel
 
+    if any(f.candidate.joint is None and f.candidate.channel in ("dynamics", "controller")
+           for f in verified.kept):
+        return verified
     named = {f.candidate.joint for f in verified.kept if f.candidate.joint is not None}
     built = build_encoder_channel(signals, verified.model, verified.residuals, replay_all,
-                                  skip_joints=named)
+                                  skip_joints=named, drive_hidden_ki=drive_hidden_ki,
+                                  hidden_ki_estimate=hidden_ki_estimate)
     if built is None:
         return verified
     out = select_channel(built[0], built[1], selection)
@@ -245,6 +252,16 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
         return verified
     again.dropped = verified.dropped + [(f, r) for f, r in again.dropped if id(f) not in added]
     return again
+
+
+def _identified_hidden_ki(drive):
+    """(estimate, sigma) of the torque log's hidden gains, NaN where it could not
+    identify them (no drive estimate: empty)."""
+    if drive is None:
+        return (), ()
+    pairs = [(float(h), float(s)) if ok else (np.nan, np.nan) for h, s, ok in zip(
+        drive.hidden_ki, drive.hidden_ki_sigma, drive.hidden_ki_identified, strict=True)]
+    return [p[0] for p in pairs], [p[1] for p in pairs]
 
 
 # Selections run again after the replay rejects a cause (each without the rejected).

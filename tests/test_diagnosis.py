@@ -100,6 +100,25 @@ def test_hidden_effect_is_found(effect, tmp_path):
     assert not (run / SEALED_NAME).exists() and (run.parent / SEALED_NAME).exists()
 
 
+@pytest.mark.parametrize("seed", [2, 4])
+def test_a_hidden_integrator_beyond_the_drives_band_is_named(seed, tmp_path):
+    """Axis 2's hidden integral gain 2.5x its default (3.5, written by the truth library)
+    on the 3 s PD sine, with the lab drive's own gains drawn +-20 % around the defaults:
+    named `hidden_integrator` on joint 2 within 10 %, whether the torque log's channel
+    finds it (seed 2) or, where the torque noise hides it, the encoders through the closed
+    loop (seed 4: the replay's sensitivity as the secant to the torque log's estimate)."""
+    from cornerlab.truths.library import Truth
+    from cornerlab.truths.twin import make_truth_run
+
+    run = make_truth_run("sine", Truth("hidden_integrator", 2, 3.5), tmp_path / "t",
+                         seed=seed, experiment_config=ExperimentConfig(duration=3.0))
+    report = diagnose([run], tmp_path / "d", progress=False, plots=False)
+    assert named(report) == {("hidden_integrator", 2)}, report["causes"]
+    cause = report["causes"][0]
+    assert cause["channel"] == {2: "controller", 4: "encoder"}[seed], cause
+    assert cause["parameters"]["hidden_ki"] == pytest.approx(3.5, rel=0.1), cause
+
+
 def test_a_change_of_the_whole_friction_map_is_named_by_its_scale(tmp_path):
     """Friction 35 % above the map on joint 2 (cold grease), written by the truth library
     through the robot file (truths/catalog_forms.py), on the 4 s circle: named `friction`

@@ -3,7 +3,8 @@ so far (diagnosis/replay.py). Unlike the other channels it needs the closed loop
 position loop is a sensor. A torque the model lacks (friction a few per cent off) moves
 the encoders by what the loop lets through, about 1e-5 rad for 0.1 N m, far above their
 quantization, while the torque log's noise (0.3-0.7 N m) hides it from the dynamics
-channel. A signature is the replay's sensitivity to a parameter (one replay for all
+channel; a hidden integral gain beyond the drive's band, likewise, on a run with Ki = 0.
+A signature is the replay's sensitivity to a parameter (one replay for all
 joints' candidates, catalog.EncoderContext), so the channel is built only on joints
 whose encoder residual stands above `SIGNIFICANT_RATIO` times its noise on the fitting
 rows (at most `MAX_JOINTS`, the largest).
@@ -24,11 +25,16 @@ def _stack(signals, residuals, field):
                       zip(signals, residuals, strict=True)])
 
 
-def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=()):
+def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=(),
+                          drive_hidden_ki=(), hidden_ki_estimate=((), ())):
     """(Channel, candidates) of the encoders' residual of `model` (`residuals`: its
     Residuals per run; replay_all(model) -> Residuals per run), or None when no joint
-    outside `skip_joints` (1-based) stands above its noise."""
+    outside `skip_joints` (1-based) stands above its noise. drive_hidden_ki: the hidden
+    integral gains the runs' drive uses (the model's own, when it states them, win);
+    hidden_ki_estimate: (estimate, sigma), the torque log's (NaN where not identified)."""
     from cornerlab.diagnosis.catalog import EncoderContext
+    from cornerlab.diagnosis.drive_estimation import MIN_ACTIVE_SAMPLES
+    from cornerlab.diagnosis.drive_replay_fit import active_joints
 
     if any(len(res.t) != len(sig.t) for sig, res in zip(signals, residuals, strict=True)):
         return None  # a replay shorter than its run: nothing to compare row by row
@@ -46,5 +52,11 @@ def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=())
     def replay(changed):
         return measured - _stack(signals, replay_all(changed), "encoder")
 
-    ctx = EncoderContext(belief=model, joints=joints, replayed=replayed, replay=replay)
+    hidden = list(model.effects.hidden_ki or drive_hidden_ki)
+    active = tuple(j + 1 for j in active_joints(signals, hidden, MIN_ACTIVE_SAMPLES)) \
+        if hidden else ()
+    ctx = EncoderContext(belief=model, joints=joints, replayed=replayed, replay=replay,
+                         hidden_ki=hidden, hidden_active=active,
+                         hidden_ki_estimate=list(hidden_ki_estimate[0]),
+                         hidden_ki_sigma=list(hidden_ki_estimate[1]))
     return chan, candidates("encoder", ctx, scales)
