@@ -119,6 +119,21 @@ def expected_values(truth, sealed) -> dict:
     return expected
 
 
+def identifiable(truth, expected) -> bool:
+    """Whether a run can show the truth at all. An extra reference dead time whose total
+    with the drive's own (drawn within the drive's spread around the default, LabDrive)
+    stays within that spread of the default is a drive setting the lab might have had:
+    the run equals a null run on another drive, and no diagnosis can name it (seed 0's
+    case 183: 2 extra samples on a drive drawn one sample fast)."""
+    if truth.name != "delay" or "reference_delay_samples" not in expected:
+        return True
+    from cornerlab.diagnosis.lab_drive import LabDrive
+    from cornerlab.systems.axis_computer import AxisComputerConfig
+
+    default = AxisComputerConfig().reference_delay_samples
+    return abs(float(expected["reference_delay_samples"]) - default) > LabDrive().delay_spread
+
+
 def _label(effect, joint):
     return f"{effect}[{joint}]" if joint not in (None, "") else str(effect)
 
@@ -130,7 +145,8 @@ def score_case(case, truth, report, expected) -> dict:
     detected, but an alias group has such a member; wrong_name: a named cause that is not
     the truth (on a null run or an out-of-catalog truth, any cause); unexplained_flag: an
     out-of-catalog truth left in `unexplained` on its own joint with no cause named;
-    null_unexplained: a null run with anything in `unexplained`; calibration_z:
+    null_unexplained: a null run with anything in `unexplained`; a truth no run can show
+    (`identifiable`) is not scored for detection; calibration_z:
     (fitted - true) / sigma of the matched cause's parameter(s) whose true value is known
     (the largest |z|), within_2sigma: |z| <= 2.
     """
@@ -160,7 +176,7 @@ def score_case(case, truth, report, expected) -> dict:
     unexplained = [_label(u.get("channel"), u.get("joint")) for u in report.get("unexplained", [])]
     gain = report.get("gain", {}) or {}
     is_null = truth.form == "null"
-    nameable = truth.form in ("catalog", "independent")
+    nameable = truth.form in ("catalog", "independent") and identifiable(truth, expected)
     return {
         "key": case["key"], "index": case["index"], "status": "ok", "error": "",
         "truth": truth.name, "form": truth.form, "joint": truth.joint if truth.joint else "",

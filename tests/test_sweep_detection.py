@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from cornerlab.sweeps.detection import (
@@ -55,6 +56,98 @@ def test_naming_rules():
     assert lost.names_it("backlash", 2, 2) and not lost.names_it("backlash", 1, 2)
     assert not lost.names_it("friction", 2, 2)
     assert not FORMS["ripple_torque"].names_it("friction", 1, 1)
+
+
+def _gear_play_deflection(experiment, width):
+    """(link minus motor angle of joint 1 with the backlash truth's gap, the motor's
+    encoder reading, its torque command, time): the rigid run's difference subtracted, so
+    the logs' own alignment (one plant step) cancels."""
+    from cornerlab.diagnosis.experiments import ExperimentConfig, experiment_reference
+    from cornerlab.diagrams.experiment import run_reference
+    from cornerlab.models.robot_params import load_robot
+    from cornerlab.truths import catalog_forms
+
+    def run(b):
+        robot = load_robot("irb1600")
+        if b:
+            catalog_forms.backlash(robot, 1, b)
+        reference, gains = experiment_reference(experiment, robot, ExperimentConfig())
+        r = run_reference(robot, reference, gains=gains or None)
+        link = np.interp(r.axis["t"], r.true_state["t"], r.true_state["q_true_1"])
+        return r.axis["t"], r.axis["q_1"], r.axis["tau_1"], link - r.axis["q_1"]
+
+    t, q, tau, d = run(width)
+    _, _, _, d_rigid = run(0.0)
+    n = min(len(d), len(d_rigid))
+    return d[:n] - d_rigid[:n], q[:n], tau[:n], t[:n]
+
+
+def _play_direction(q, width):
+    """The play operator on the motor angle, over half the play: +1 after the motor moved
+    `width` up, -1 after it moved it down (written here, not taken from the catalog)."""
+    gap, out = 0.0, np.zeros(len(q))
+    for k in range(1, len(q)):
+        gap = min(max(gap + q[k] - q[k - 1], -0.5 * width), 0.5 * width)
+        out[k] = gap / (0.5 * width)
+    return out
+
+
+def test_backlash_truth_closes_by_motion_on_the_square_and_by_torque_on_the_circle():
+    """Why a backlash truth is named by either gear-play form (TruthForm names): with the
+    joint's friction on the link, the link floats in its gap. On the square's slow axis-1
+    moves the gear torque hardly leaves zero, and the play closes by the motor's direction
+    of motion (the lost-motion form fits the deflection better than the torque's sign); on
+    the circle the torque's sign sets the flank (the backlash form fits better). The
+    deflection d = link - motor is -b/2 s for the flank s (RMS errors in units of b)."""
+    from scipy.signal import savgol_filter
+
+    from cornerlab.models.robot_params import load_robot
+
+    joint = load_robot("irb1600").joints[0]
+    motor_inertia = joint.gear_ratio ** 2 * joint.rotor_inertia
+    b = 1e-3
+    errors = {}
+    for experiment in ("square", "circle"):
+        d, q, tau, t = _gear_play_deflection(experiment, b)
+        qdd = savgol_filter(q, 15, 3, deriv=2, delta=t[1] - t[0])
+        torque_flank = np.sign(tau - motor_inertia * qdd)
+        errors[experiment] = {
+            "motion": np.sqrt(np.mean((d + 0.5 * b * _play_direction(q, b)) ** 2)) / b,
+            "torque": np.sqrt(np.mean((d + 0.5 * b * torque_flank) ** 2)) / b,
+            "none": np.sqrt(np.mean(d ** 2)) / b}
+    square, circle = errors["square"], errors["circle"]
+    # Measured: square 0.30 (motion) vs 0.38 (torque, no better than none: 0.39);
+    # circle 0.59 (motion) vs 0.27 (torque).
+    assert square["motion"] < 0.85 * square["torque"], errors
+    assert square["motion"] < 0.85 * square["none"], errors
+    assert circle["torque"] < 0.6 * circle["motion"], errors
+    backlash = FORMS["backlash"]
+    assert backlash.names_it("backlash", 1, 1) and backlash.names_it("lost_motion", 1, 1)
+    assert not backlash.names_it("lost_motion", 2, 1)
+
+
+def test_a_dead_time_within_the_drives_spread_is_not_scored():
+    """An extra reference dead time on a drive drawn fast is the same drive as one drawn
+    slow with none (the station runs the same axis computer), so such a case is not
+    scored for detection; one beyond the drive's spread is."""
+    from cornerlab.diagrams.station import StationConfig, resolved_configs
+    from cornerlab.models.robot_params import load_robot
+    from cornerlab.sweeps.detection import identifiable
+    from cornerlab.truths.library import Truth
+
+    default = StationConfig().axis.reference_delay_samples
+    delayed, plain = load_robot("irb1600"), load_robot("irb1600")
+    delayed.effects.extra_delay_samples = 2
+    fast, slow = StationConfig(), StationConfig()
+    fast.axis.reference_delay_samples = default - 1
+    slow.axis.reference_delay_samples = default + 1
+    assert resolved_configs(delayed, fast)[0] == resolved_configs(plain, slow)[0]
+
+    truth = Truth("delay", None, 2.0)
+    assert not identifiable(truth, {"reference_delay_samples": default + 1})
+    assert identifiable(truth, {"reference_delay_samples": default + 2})
+    assert identifiable(truth, {"reference_delay_samples": default - 2})
+    assert identifiable(Truth("friction", 1, 0.4), {"relative_level_change": 0.4})
 
 
 def test_twelve_case_sweep_on_two_workers(tmp_path):

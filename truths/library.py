@@ -53,8 +53,13 @@ FORMS = {f.name: f for f in [
     # --- catalog forms (truths/catalog_forms.py) ---
     TruthForm("friction", "catalog", ("friction",), (1, 2, 3), 0.3, 0.8, "relative", True,
               "cold or worn gears: 30-80 % off the identified map (thesis 4.1)"),
-    TruthForm("backlash", "catalog", ("backlash",), (1,), 4e-4, 1.5e-3, "rad", False,
-              "1.5-5 arcmin of gear play; axis 1, where the gear torque reverses"),
+    # A gap in a gear whose link carries the joint's friction: where the motion reverses,
+    # the friction holds the link while the motor crosses the gap, so the play closes by
+    # the direction of motion (the lost-motion form) as much as by the gear torque's
+    # sign. Both names are "a gear play of this width on this joint", as for the
+    # independent lost-motion truth below.
+    TruthForm("backlash", "catalog", ("backlash", "lost_motion"), (1,), 4e-4, 1.5e-3, "rad",
+              False, "1.5-5 arcmin of gear play; axis 1, where the gear torque reverses"),
     TruthForm("joint_elasticity", "catalog", ("joint_elasticity",), (2, 3), 1.5e4, 4e4, "N m/rad",
               False, "8-15 Hz first resonance of axes 2-3 with the arm's inertia"),
     TruthForm("delay", "catalog", ("delay",), (None,), 2.0, 4.0, "samples", False,
@@ -187,7 +192,7 @@ def realize(truth: Truth, robot, env) -> Realization:
         r.expected = {"relative_level_change": m}
     elif name == "backlash":
         catalog_forms.backlash(robot, j, m)
-        r.expected = {"backlash": m}
+        r.expected = {"backlash": m, "lost_motion": m}
     elif name == "joint_elasticity":
         catalog_forms.joint_elasticity(robot, j, m)
         r.expected = {"compliance": 1.0 / m}
