@@ -43,7 +43,7 @@ def main(argv=None):
     parser.add_argument("--resume", action="store_true", help="continue a killed benchmark")
     parser.add_argument("--part", choices=("both", "scaling", "sweep"), default="both")
     parser.add_argument("--name", default="detection_sweep",
-                        help="results file docs/results/NAME.json (e.g. detection_sweep_seed1 "
+                        help="results file docs/results/NAME.json (e.g. detection_sweep_seed2 "
                              "for a sweep of other seeds: cases no rule was set on)")
     args = parser.parse_args(argv)
     if not 0 <= args.scaling <= args.cases:
