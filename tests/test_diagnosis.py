@@ -117,6 +117,10 @@ def test_a_hidden_integrator_beyond_the_drives_band_is_named(seed, tmp_path):
     cause = report["causes"][0]
     assert cause["channel"] == {2: "controller", 4: "encoder"}[seed], cause
     assert cause["parameters"]["hidden_ki"] == pytest.approx(3.5, rel=0.1), cause
+    # A plain int: the study writes the report's causes with json.dumps (a numpy integer
+    # from the encoder channel's joint ranking failed the KR300 study).
+    assert type(cause["joint"]) is int
+    json.dumps(cause)
 
 
 def test_a_change_of_the_whole_friction_map_is_named_by_its_scale(tmp_path):

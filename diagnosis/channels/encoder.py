@@ -42,7 +42,7 @@ def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=(),
     fit_rows = stacked_rows(signals, "fit")
     chan, scales = make_channel("encoder", r, fit_rows, stacked_rows(signals, "select"), "rad")
     ratio = np.sqrt(np.mean(r[fit_rows] ** 2, axis=0)) / scales
-    joints = [j + 1 for j in np.argsort(-ratio)
+    joints = [int(j) + 1 for j in np.argsort(-ratio)
               if ratio[j] > SIGNIFICANT_RATIO and j + 1 not in skip_joints][:MAX_JOINTS]
     if not joints:
         return None
