@@ -223,12 +223,17 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
            for f in verified.kept):
         return verified
     named = {f.candidate.joint for f in verified.kept if f.candidate.joint is not None}
-    built = build_encoder_channel(signals, verified.model, verified.residuals, replay_all,
-                                  skip_joints=named, drive_hidden_ki=drive_hidden_ki,
-                                  hidden_ki_estimate=hidden_ki_estimate)
-    if built is None:
-        return verified
-    out = select_channel(built[0], built[1], selection)
+    estimate = hidden_ki_estimate
+    for _ in range(HIDDEN_SECANT_PASSES):
+        built = build_encoder_channel(signals, verified.model, verified.residuals, replay_all,
+                                      skip_joints=named, drive_hidden_ki=drive_hidden_ki,
+                                      hidden_ki_estimate=estimate)
+        if built is None:
+            return verified
+        out = select_channel(built[0], built[1], selection)
+        estimate, moved = _hidden_secant_point(out.effects, estimate)
+        if not moved:
+            break
     logs["encoder"] = [{"candidate": c, "bic_drop": float(b), "selection_gain": float(g)}
                        for c, b, g in out.log]
     aliases.extend(out.aliases)
@@ -252,6 +257,31 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
         return verified
     again.dropped = verified.dropped + [(f, r) for f, r in again.dropped if id(f) not in added]
     return again
+
+
+# Passes of the encoder channel: a hidden gain it names is fitted on the secant from the
+# replay's gain to the torque log's estimate; when the fit lands off that point the secant
+# is taken again to the fitted gain (the encoders respond less than linearly: on a sine a
+# gain of 3.65 fitted on the secant to the log's 3.40 came out 3.61, 2.6 sigma low; on the
+# secant to 3.65 it came out 3.6515).
+HIDDEN_SECANT_PASSES = 3
+
+
+def _hidden_secant_point(effects, estimate):
+    """(estimate, moved): `estimate` with each hidden gain the encoder channel fitted more
+    than one of its sigma away from its secant's point replaced by the fit (its sigma the
+    fit's), and whether any was."""
+    values, sigmas = list(estimate[0]), list(estimate[1])
+    moved = False
+    for f in effects:
+        if f.candidate.effect != "hidden_integrator" or f.candidate.joint is None:
+            continue
+        j = f.candidate.joint - 1
+        fitted = float(f.candidate.describe(f.params)["hidden_ki"])
+        sigma = float(f.stderr[0])
+        if j < len(values) and np.isfinite(values[j]) and abs(fitted - values[j]) > sigma:
+            values[j], sigmas[j], moved = fitted, sigma, True
+    return (values, sigmas), moved
 
 
 def _identified_hidden_ki(drive):

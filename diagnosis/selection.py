@@ -201,15 +201,17 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
 
     def evaluate(chosen, delay_candidate, serial=False):
         """Fit nuisance + chosen; p, se and p_free are returned without the nuisance.
-        serial: se counts the residual's serial correlation (`serial_stderr`)."""
+        serial: se counts the residual's serial correlation (`serial_stderr`) and the
+        estimate's spread between parts of the run (`block_jackknife_stderr`)."""
         r = r_base if delay_candidate is None else r_base - delay_candidate.X[:, 0]
         columns = nuisance + [c.X for c in chosen]
         p, se, rss, pred, p_free = _solve(columns, nuisance_bounds + [_bounds(c) for c in chosen],
                                           r, fit)
         if serial and columns:
             rows = np.flatnonzero(fit)
-            se = serial_stderr(np.hstack(columns)[rows], (r - pred)[rows],
-                               rows // channel.columns, se)
+            A, sample = np.hstack(columns)[rows], rows // channel.columns
+            se = serial_stderr(A, (r - pred)[rows], sample, se)
+            se = np.maximum(se, block_jackknife_stderr(A, r[rows], sample))
         k = sum(c.X.shape[1] for c in chosen) + (1 if delay_candidate is not None else 0)
         return p[k_nuisance:], se[k_nuisance:], rss, k, r - pred, p_free[k_nuisance:]
 
@@ -357,9 +359,46 @@ def explained_share(before, after):
     return float(min((before_rss - after_rss) / structure, 1.0))
 
 
+# Contiguous blocks of a run left out in turn by the jackknife (block_jackknife_stderr), and
+# the fewest samples a block may hold.
+JACKKNIFE_BLOCKS = 10
+JACKKNIFE_MIN_BLOCK_SAMPLES = 20
+
+
+def block_jackknife_stderr(A, b, sample, blocks=JACKKNIFE_BLOCKS):
+    """Delete-one-block jackknife standard errors of the least-squares fit A p = b: the
+    rows are cut into `blocks` contiguous spans of time (by `sample`), each left out in
+    turn, var = (G - 1) / G sum_g (p_g - mean p)^2 (Kuensch 1989).
+
+    It counts what the sandwich cannot: a form that only approximates its truth (a dead
+    zone for a gap crossed at a finite speed, a linearized closed loop) fits each part of
+    the run to a different value, and that spread, not the noise, is the uncertainty.
+    Zeros where the run is too short to cut (fewer than JACKKNIFE_MIN_BLOCK_SAMPLES
+    samples a block) or a block leaves a column without rows."""
+    A, b, sample = np.asarray(A, float), np.asarray(b, float), np.asarray(sample)
+    k = A.shape[1]
+    samples = np.unique(sample)
+    G = int(min(blocks, len(samples) // JACKKNIFE_MIN_BLOCK_SAMPLES))
+    if G < 3 or A.shape[0] <= k:
+        return np.zeros(k)
+    edges = samples[np.linspace(0, len(samples), G + 1).astype(int)[1:-1]]
+    block = np.searchsorted(edges, sample, side="right")
+    estimates = []
+    for g in range(G):
+        keep = block != g
+        p_g, _, rank, _ = np.linalg.lstsq(A[keep], b[keep], rcond=None)
+        if rank < k:
+            return np.zeros(k)
+        estimates.append(p_g)
+    estimates = np.array(estimates)
+    spread = estimates - estimates.mean(axis=0)
+    return np.sqrt((G - 1) / G * np.sum(spread ** 2, axis=0))
+
+
 def final_fit(evaluate, accepted, delay_choice, n_fit, select):
     """The joint fit of everything accepted, and each effect's own contribution; the
-    reported uncertainties count the residual's serial correlation."""
+    reported uncertainties count the residual's serial correlation and how the estimate
+    moves between parts of the run (the larger of the sandwich and the block jackknife)."""
     p, se, *_ = evaluate(accepted, delay_choice, serial=True)
     effects, offset = [], 0
     for cand in accepted:

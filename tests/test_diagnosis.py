@@ -104,9 +104,11 @@ def test_hidden_effect_is_found(effect, tmp_path):
 def test_a_hidden_integrator_beyond_the_drives_band_is_named(seed, tmp_path):
     """Axis 2's hidden integral gain 2.5x its default (3.5, written by the truth library)
     on the 3 s PD sine, with the lab drive's own gains drawn +-20 % around the defaults:
-    named `hidden_integrator` on joint 2 within 10 %, whether the torque log's channel
-    finds it (seed 2) or, where the torque noise hides it, the encoders through the closed
-    loop (seed 4: the replay's sensitivity as the secant to the torque log's estimate)."""
+    named `hidden_integrator` on joint 2 within 10 % and within 2 sigma, whether the torque
+    log's channel finds it (seed 2) or, where the torque noise hides it, the encoders
+    through the closed loop (seed 4: the replay's sensitivity as the secant to the torque
+    log's estimate, then to the fitted gain until the fit stays on its point; a single
+    secant came out 2.6 sigma low on a seed-2 sweep case)."""
     from cornerlab.truths.library import Truth
     from cornerlab.truths.twin import make_truth_run
 
@@ -117,6 +119,7 @@ def test_a_hidden_integrator_beyond_the_drives_band_is_named(seed, tmp_path):
     cause = report["causes"][0]
     assert cause["channel"] == {2: "controller", 4: "encoder"}[seed], cause
     assert cause["parameters"]["hidden_ki"] == pytest.approx(3.5, rel=0.1), cause
+    assert abs(cause["parameters"]["hidden_ki"] - 3.5) <= 2 * cause["uncertainty"]["hidden_ki"]
     # A plain int: the study writes the report's causes with json.dumps (a numpy integer
     # from the encoder channel's joint ranking failed the KR300 study).
     assert type(cause["joint"]) is int

@@ -239,3 +239,44 @@ def test_alias_lead_uncertainty_against_its_closed_form():
     assert lead_uncertainty(held_a, held_b) == pytest.approx(2 * np.sqrt(n) * np.sqrt(7),
                                                              rel=0.08)
     assert lead_uncertainty(a, a) == 0.0
+
+
+def test_block_jackknife_stderr_against_closed_forms():
+    """block_jackknife_stderr, the uncertainty of a form that only approximates its truth.
+    (1) A level that drifts along the run, y_t = a(t) with a a ramp from -d to d, fitted
+    as one constant over G = 10 equal blocks: with no noise the i.i.d. formula sees only
+    the ramp's misfit, the jackknife gives exactly the standard error of the mean of the
+    block means, sqrt(sum (a_g - a)^2 / (G (G - 1))) = (2 d / G) sqrt((G^2 - 1) / (12 (G - 1)))
+    (to 1e-12). (2) White noise on a right form: over 300 seeded runs the mean jackknife
+    standard error is within 10 % of the spread of the estimates (and of the i.i.d.
+    figure). (3) A run too short to cut (fewer than 20 samples a block) gives zeros."""
+    from cornerlab.diagnosis.selection import (
+        JACKKNIFE_BLOCKS,
+        block_jackknife_stderr,
+        bounded_lstsq,
+    )
+
+    G, T, d = JACKKNIFE_BLOCKS, 2000, 0.3
+    sample = np.arange(T)
+    A = np.ones((T, 1))
+    ramp = np.linspace(-d, d, T)
+    block_means = ramp.reshape(G, -1).mean(axis=1)
+    closed = np.sqrt(np.sum((block_means - block_means.mean()) ** 2) / (G * (G - 1)))
+    assert closed == pytest.approx(2 * d / G * np.sqrt((G ** 2 - 1) / (12 * (G - 1))),
+                                   rel=1e-3)  # the ramp's block means are evenly spaced
+    assert block_jackknife_stderr(A, ramp, sample)[0] == pytest.approx(closed, rel=1e-12)
+
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0.5, 1.5, (T, 1))
+    estimates, jackknife, iid = [], [], []
+    for _ in range(300):
+        y = 2.0 * x[:, 0] + rng.standard_normal(T)
+        p, se, _, _ = bounded_lstsq(x, y, np.array([-np.inf]), np.array([np.inf]))
+        estimates.append(p[0])
+        iid.append(se[0])
+        jackknife.append(block_jackknife_stderr(x, y, sample)[0])
+    assert np.mean(jackknife) == pytest.approx(np.std(estimates), rel=0.1)
+    assert np.mean(jackknife) == pytest.approx(np.mean(iid), rel=0.1)
+
+    short = np.arange(20 * 3 - 1)
+    assert np.all(block_jackknife_stderr(np.ones((len(short), 1)), np.sin(short), short) == 0)
