@@ -5,8 +5,9 @@ where the integrator's share is small beside the torque noise on a run that trac
 (1-sigma ~10 % on axis 2 of a 3 s sine). The encoders see the same gains through the
 closed loop far above their resolution, so the gains are refined on the encoder
 residual of the replay: scipy's bounded least squares over replays, on the fitting rows
-only, with the Jacobian taken once at the start (the chord method, as in refinement.py:
-one replay per refined joint once, then one per iteration), each gain held within the
+only, with the Jacobian taken once at the start from one replay with every gain stepped
+(the chord method, each gain's column its own joint's encoders), then one replay per
+iteration, each gain held within the
 tolerance band around its default (DRIVE_TOLERANCE) and within 2 sigma of the torque
 log's estimate. A gain beyond the band stays a cause for the catalog
 (`hidden_integrator`, which the encoder channel also fits through the closed loop).
@@ -15,7 +16,7 @@ log's estimate. A gain beyond the band stays a cause for the catalog
 import numpy as np
 
 # Iterations the refinement may spend, one replay each (the chord Jacobian costs one
-# replay per refined joint once, at the start).
+# replay, at the start).
 MAX_ITERATIONS = 8
 # Forward-difference step of the chord Jacobian, in units of the gain's default.
 DIFF_STEP = 0.02
@@ -29,6 +30,32 @@ def active_joints(signals, hidden_ki, min_samples):
     hidden = np.asarray(hidden_ki, float)
     counts = sum(np.sum(np.asarray(s.ki, float) <= hidden, axis=0) for s in signals)
     return [j for j in range(len(hidden)) if counts[j] >= min_samples and hidden[j] > 0]
+
+
+def own_joint_chord_jacobian(fun, z0, f0, lo, hi, step, joints, num_joints):
+    """The encoder residual's Jacobian in the hidden gains from ONE replay with every gain
+    stepped at once, each gain's column its own joint's encoder rows (the residual is the
+    runs' (samples x num_joints) encoder arrays, raveled row by row), kept for every
+    iteration (the chord method). A drive's integral torque moves its own joint: another
+    joint's encoder sees it only through the mass matrix's coupling, far below its own
+    response, so a joint-by-joint difference (one replay per gain) bought little for its
+    cost. (`refinement.chord_jacobian` is the full-column form.)"""
+    cache = {}
+
+    def jac(z):
+        if "J" not in cache:
+            h = step * np.maximum(1.0, np.abs(z0))
+            h = np.where(z0 + h > hi, -h, h)  # step inward at an upper bound
+            change = fun(z0 + h) - f0
+            joint_of_entry = np.arange(len(f0)) % num_joints
+            J = np.zeros((len(f0), len(z0)))
+            for i, j in enumerate(joints):
+                own = joint_of_entry == j
+                J[own, i] = change[own] / h[i]
+            cache["J"] = J
+        return cache["J"]
+
+    return jac
 
 
 def refine_hidden_ki(runs, signals, belief, estimate, nuisance, defaults, *, replayer,
@@ -84,7 +111,6 @@ def refine_hidden_ki(runs, signals, belief, estimate, nuisance, defaults, *, rep
         return np.concatenate([r.encoder[~r.holdout].ravel() for r in res])
 
     from cornerlab.diagnosis.diagnose import ReplayStopped
-    from cornerlab.diagnosis.refinement import chord_jacobian
 
     # In units of the defaults: the chord's step and the solver's trust region alike.
     scale = defaults[joints]
@@ -104,7 +130,8 @@ def refine_hidden_ki(runs, signals, belief, estimate, nuisance, defaults, *, rep
     try:
         start.update(z=z0.copy(), f=scaled_residual(z0))
         f0 = start["f"]
-        jacobian = chord_jacobian(scaled_residual, z0, f0, lo_z, hi_z, DIFF_STEP)
+        jacobian = own_joint_chord_jacobian(scaled_residual, z0, f0, lo_z, hi_z, DIFF_STEP,
+                                            joints, belief.num_joints)
         fit = least_squares(scaled_residual, z0, jac=jacobian, bounds=(lo_z, hi_z),
                             max_nfev=MAX_ITERATIONS)
     except ReplayStopped as err:
@@ -117,7 +144,7 @@ def refine_hidden_ki(runs, signals, belief, estimate, nuisance, defaults, *, rep
     x = np.where(at_bound, np.clip(est[free], lo, hi), fitted)  # free joints: lo < hi
     refined = drive_with(x)
     kept = [j + 1 for j, b in zip(joints, at_bound, strict=True) if b]
-    replays = len(joints) + fit.nfev  # the start counted once
+    replays = 1 + fit.nfev  # the Jacobian's one replay; the start counted once
     note = (f"hidden gains of joints {[j + 1 for j in joints]} refined by "
             f"{replays} replays on the encoders' fitting rows")
     if kept:

@@ -171,3 +171,53 @@ def _default_axis():
     from cornerlab.systems.axis_computer import AxisComputerConfig
 
     return AxisComputerConfig()
+
+
+def test_own_joint_chord_jacobian_is_the_forward_difference_on_each_joints_rows():
+    """own_joint_chord_jacobian (one replay with every gain stepped at once) against the
+    column-by-column forward difference (refinement.chord_jacobian) on a residual laid out
+    as the refinement's, samples x 3 joints raveled by rows: where each joint's rows depend
+    on its own gain only, the two are equal (to 1e-9, a quadratic response stepped by
+    0.02); where joint 2's gain also moves joint 3, the own-joint form drops the coupling
+    and joint 3's column carries it, scaled by the ratio of the two steps. The step goes
+    inward at an upper bound. It is evaluated once (the chord) however often the solver
+    asks."""
+    from cornerlab.diagnosis.drive_replay_fit import own_joint_chord_jacobian
+    from cornerlab.diagnosis.refinement import chord_jacobian
+
+    t = np.linspace(0.0, 1.0, 50)
+    joints = [0, 1, 2]
+    calls = []
+
+    def separable(z, coupling=0.0):
+        calls.append(1)
+        own = np.column_stack([np.sin(3 * t) * z[0] ** 2, t * z[1] + 0.5 * z[1] ** 2,
+                               np.cos(t) * z[2] + coupling * z[1] * t])
+        return own.ravel()
+
+    z0, lo, hi = np.array([1.0, 0.8, 1.2]), np.zeros(3), np.array([2.0, 2.0, 1.21])
+    f0 = separable(z0)
+    full = chord_jacobian(separable, z0, f0, lo, hi, 0.02)(z0)
+    calls.clear()
+    own_jac = own_joint_chord_jacobian(separable, z0, f0, lo, hi, 0.02, joints, 3)
+    own = own_jac(z0)
+    assert own_jac(z0 + 0.1) is own and len(calls) == 1
+    np.testing.assert_allclose(own, full, atol=1e-9)
+
+    coupled = lambda z: separable(z, coupling=0.7)  # noqa: E731
+    f0 = coupled(z0)
+    full = chord_jacobian(coupled, z0, f0, lo, hi, 0.02)(z0)
+    own = own_joint_chord_jacobian(coupled, z0, f0, lo, hi, 0.02, joints, 3)(z0)
+    joint_of_entry = np.arange(len(f0)) % 3
+    rows = [joint_of_entry == i for i in joints]
+    for i in joints:
+        assert np.all(own[~rows[i], i] == 0)
+    np.testing.assert_allclose(own[rows[0], 0], full[rows[0], 0], atol=1e-9)
+    np.testing.assert_allclose(own[rows[1], 1], full[rows[1], 1], atol=1e-9)
+    # Joint 3's rows also saw joint 2's step: its column carries the coupling times
+    # h2 / h3 (h2 = 0.02; h3 = -0.024, 2 % of 1.2 taken inward at the bound 1.21), the
+    # form's one approximation.
+    h2, h3 = 0.02, -0.024
+    np.testing.assert_allclose(own[rows[2], 2], full[rows[2], 2] + full[rows[2], 1] * h2 / h3,
+                               atol=1e-9)
+    assert np.abs(full[rows[2], 1]).max() > 0.5  # the coupling it drops
