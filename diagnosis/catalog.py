@@ -258,6 +258,9 @@ class EncoderContext:
     # sensitivity is the secant to it, where the gain most likely is.
     hidden_ki_estimate: list = dc.field(default_factory=list)
     hidden_ki_sigma: list = dc.field(default_factory=list)
+    # Joints (1-based, not in `joints`) whose hidden gain the torque log's channel named:
+    # only that gain is fitted again here, either way from the named value.
+    hidden_refit: tuple = ()
 
     def own_joint_sensitivities(self, changes, step):
         """{joint: (N, n)} d replayed encoders / d p at p = 0 for each joint's
@@ -712,6 +715,10 @@ register(Entry(
 # How far (in its sigma) the torque log's estimate must stand from the replay's hidden
 # gain for the encoder channel to try that gain.
 HIDDEN_KI_SIGMAS = 2.0
+# The shortest secant, as a share of the replay's gain: the replay's encoders are
+# quantized, so a smaller step's response is mostly their steps. A gain the torque log's
+# channel named is tried again from the secant to (1 + this) x its value.
+MIN_SECANT_SHARE = 0.05
 
 
 def _hidden_steps(ctx: EncoderContext):
@@ -720,17 +727,33 @@ def _hidden_steps(ctx: EncoderContext):
     estimate (and the replay refines it), so only a gain beyond the band is tried. The
     encoders respond to the gain less than linearly (a larger integral gain leaves less
     error to integrate): a tangent at the band's edge extrapolated to twice it came out
-    11 % low (3.13 for 3.52), so the step is the secant to the estimate."""
+    11 % low (3.13 for 3.52), so the step is the secant to the estimate. A gain the torque
+    log's channel named (ctx.hidden_refit) is tried from the secant to the estimate when
+    that is far enough, else to (1 + MIN_SECANT_SHARE) x the named gain."""
     n = len(ctx.hidden_ki)
     estimate = list(ctx.hidden_ki_estimate) or [np.nan] * n
     sigma = list(ctx.hidden_ki_sigma) or [np.nan] * n
     steps = {}
     for j in ctx.joints:
         h, est, sd = ctx.hidden_ki[j - 1], estimate[j - 1], sigma[j - 1]
-        if j in ctx.hidden_active and h > 0 and np.isfinite(est) and np.isfinite(sd) \
-                and abs(est - h) > HIDDEN_KI_SIGMAS * sd:
-            steps[j] = float(est - h)
+        step = secant_step(h, est)
+        if j in ctx.hidden_active and h > 0 and step is not None and np.isfinite(sd) \
+                and abs(step) > HIDDEN_KI_SIGMAS * sd:
+            steps[j] = step
+    for j in ctx.hidden_refit:
+        h = ctx.hidden_ki[j - 1]
+        if j in ctx.hidden_active and h > 0:
+            step = secant_step(h, estimate[j - 1])
+            steps[j] = MIN_SECANT_SHARE * h if step is None else step
     return steps
+
+
+def secant_step(h, point):
+    """The secant's step from the replay's hidden gain h to `point`, None when `point` is
+    unknown or nearer h than MIN_SECANT_SHARE of it."""
+    if not np.isfinite(point) or abs(point - h) < MIN_SECANT_SHARE * h:
+        return None
+    return float(point - h)
 
 
 def _hidden_encoder(ctx: EncoderContext):
@@ -750,6 +773,8 @@ def _hidden_encoder(ctx: EncoderContext):
         # the edge), so beyond the band is the estimate's side of it; a fit back inside
         # is the drive's own gain, mis-read by the torque log (a ripple on its torque).
         lower, upper = (0.0, INF) if s > 0 else (-hidden[j - 1], 0.0)
+        if j in ctx.hidden_refit:  # the named gain is not a band's edge: either way
+            lower, upper = -hidden[j - 1], INF
         out.append(Signature(j, ["hidden_ki_delta"], X[j][:, :, None] / s,
                              _apply_hidden(j - 1, hidden),
                              lambda p, j=j: {"hidden_ki": float(hidden[j - 1] + p[0])},

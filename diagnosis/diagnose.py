@@ -223,15 +223,24 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
            for f in verified.kept):
         return verified
     named = {f.candidate.joint for f in verified.kept if f.candidate.joint is not None}
+    # A hidden gain the torque log named is fitted again through the closed loop, where it
+    # shows far above the encoders' resolution (on the torque log it is ~10 % of the noise:
+    # seed 2's sweep had two 10-20 % off at 2.5-2.8 sigma); the encoders' fit replaces it.
+    from_torque_log = {f.candidate.joint: f for f in verified.kept
+                       if f.candidate.effect == "hidden_integrator"
+                       and f.candidate.channel == "controller" and f.candidate.joint is not None
+                       and sum(g.candidate.joint == f.candidate.joint for g in verified.kept) == 1}
+    hidden = list(verified.model.effects.hidden_ki or drive_hidden_ki)
     estimate = hidden_ki_estimate
     for _ in range(HIDDEN_SECANT_PASSES):
         built = build_encoder_channel(signals, verified.model, verified.residuals, replay_all,
                                       skip_joints=named, drive_hidden_ki=drive_hidden_ki,
-                                      hidden_ki_estimate=estimate)
+                                      hidden_ki_estimate=estimate,
+                                      hidden_refit=tuple(sorted(from_torque_log)))
         if built is None:
             return verified
         out = select_channel(built[0], built[1], selection)
-        estimate, moved = _hidden_secant_point(out.effects, estimate)
+        estimate, moved = _hidden_secant_point(out.effects, estimate, hidden)
         if not moved:
             break
     logs["encoder"] = [{"candidate": c, "bic_drop": float(b), "selection_gain": float(g)}
@@ -242,8 +251,13 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
                     for r in out.rejected)
     if not out.effects:
         return verified
-    # The verified model's replay is the new causes' leave-one-out: not replayed again.
-    again = _verify(runs, signals, belief, verified.kept + out.effects, nominal_res,
+    refitted = {f.candidate.joint for f in out.effects if f.candidate.effect ==
+                "hidden_integrator" and f.candidate.joint in from_torque_log}
+    earlier = [f for f in verified.kept if f is not from_torque_log.get(f.candidate.joint)
+               or f.candidate.joint not in refitted]
+    # The verified model's replay is the new causes' leave-one-out (not replayed again),
+    # except a refitted gain's: that is the model without the gain the torque log named.
+    again = _verify(runs, signals, belief, earlier + out.effects, nominal_res,
                     replay_all, verification, known=verified)
     added = {id(f) for f in out.effects}
     # A closed-loop cause the replay rejects is reported, and the earlier causes stand:
@@ -267,11 +281,16 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
 HIDDEN_SECANT_PASSES = 3
 
 
-def _hidden_secant_point(effects, estimate):
+def _hidden_secant_point(effects, estimate, hidden):
     """(estimate, moved): `estimate` with each hidden gain the encoder channel fitted more
     than one of its sigma away from its secant's point replaced by the fit (its sigma the
-    fit's), and whether any was."""
-    values, sigmas = list(estimate[0]), list(estimate[1])
+    fit's), and whether any secant (catalog.secant_step from the replay's gains `hidden`)
+    changes with it."""
+    from cornerlab.diagnosis.catalog import secant_step
+
+    n = len(hidden)
+    values = list(estimate[0]) or [np.nan] * n
+    sigmas = list(estimate[1]) or [np.nan] * n
     moved = False
     for f in effects:
         if f.candidate.effect != "hidden_integrator" or f.candidate.joint is None:
@@ -279,8 +298,10 @@ def _hidden_secant_point(effects, estimate):
         j = f.candidate.joint - 1
         fitted = float(f.candidate.describe(f.params)["hidden_ki"])
         sigma = float(f.stderr[0])
-        if j < len(values) and np.isfinite(values[j]) and abs(fitted - values[j]) > sigma:
-            values[j], sigmas[j], moved = fitted, sigma, True
+        point = values[j]
+        if not np.isfinite(point) or abs(fitted - point) > sigma:
+            values[j], sigmas[j] = fitted, sigma
+            moved = moved or secant_step(hidden[j], fitted) != secant_step(hidden[j], point)
     return (values, sigmas), moved
 
 

@@ -104,11 +104,13 @@ def test_hidden_effect_is_found(effect, tmp_path):
 def test_a_hidden_integrator_beyond_the_drives_band_is_named(seed, tmp_path):
     """Axis 2's hidden integral gain 2.5x its default (3.5, written by the truth library)
     on the 3 s PD sine, with the lab drive's own gains drawn +-20 % around the defaults:
-    named `hidden_integrator` on joint 2 within 10 % and within 2 sigma, whether the torque
-    log's channel finds it (seed 2) or, where the torque noise hides it, the encoders
-    through the closed loop (seed 4: the replay's sensitivity as the secant to the torque
-    log's estimate, then to the fitted gain until the fit stays on its point; a single
-    secant came out 2.6 sigma low on a seed-2 sweep case)."""
+    named `hidden_integrator` on joint 2 within 10 % and within 2 sigma, by the encoders
+    through the closed loop (the replay's sensitivity as the secant to a first estimate,
+    then to the fitted gain until the fit stays on its point; a single secant came out
+    2.6 sigma low on a seed-2 sweep case), whether the torque log's channel named it first
+    (seed 2: the encoders fit it again from there; the torque log's own fits were 10-20 %
+    off at 2.5-2.8 sigma in seed 2's sweep) or the torque noise hid it (seed 4: the
+    secant starts at the torque log's estimate)."""
     from cornerlab.truths.library import Truth
     from cornerlab.truths.twin import make_truth_run
 
@@ -117,7 +119,14 @@ def test_a_hidden_integrator_beyond_the_drives_band_is_named(seed, tmp_path):
     report = diagnose([run], tmp_path / "d", progress=False, plots=False)
     assert named(report) == {("hidden_integrator", 2)}, report["causes"]
     cause = report["causes"][0]
-    assert cause["channel"] == {2: "controller", 4: "encoder"}[seed], cause
+    assert cause["channel"] == "encoder", cause
+    from cornerlab.diagnosis.selection import SelectionConfig
+
+    config = SelectionConfig()
+    torque_log_named = [e["candidate"] for e in report["selection_log"]["controller"]
+                        if e["bic_drop"] >= config.min_bic_drop
+                        and e["selection_gain"] >= config.min_holdout_gain]
+    assert torque_log_named == (["hidden_integrator[2]"] if seed == 2 else []), torque_log_named
     assert cause["parameters"]["hidden_ki"] == pytest.approx(3.5, rel=0.1), cause
     assert abs(cause["parameters"]["hidden_ki"] - 3.5) <= 2 * cause["uncertainty"]["hidden_ki"]
     # A plain int: the study writes the report's causes with json.dumps (a numpy integer

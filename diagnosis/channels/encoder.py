@@ -26,12 +26,15 @@ def _stack(signals, residuals, field):
 
 
 def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=(),
-                          drive_hidden_ki=(), hidden_ki_estimate=((), ())):
+                          drive_hidden_ki=(), hidden_ki_estimate=((), ()), hidden_refit=()):
     """(Channel, candidates) of the encoders' residual of `model` (`residuals`: its
     Residuals per run; replay_all(model) -> Residuals per run), or None when no joint
     outside `skip_joints` (1-based) stands above its noise. drive_hidden_ki: the hidden
     integral gains the runs' drive uses (the model's own, when it states them, win);
-    hidden_ki_estimate: (estimate, sigma), the torque log's (NaN where not identified)."""
+    hidden_ki_estimate: (estimate, sigma), the torque log's (NaN where not identified);
+    hidden_refit: joints of skip_joints whose hidden gain the torque log's channel named,
+    where only that gain is tried again (through the closed loop), if their encoders still
+    stand above their noise."""
     from cornerlab.diagnosis.catalog import EncoderContext
     from cornerlab.diagnosis.drive_estimation import MIN_ACTIVE_SAMPLES
     from cornerlab.diagnosis.drive_replay_fit import active_joints
@@ -44,7 +47,8 @@ def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=(),
     ratio = np.sqrt(np.mean(r[fit_rows] ** 2, axis=0)) / scales
     joints = [int(j) + 1 for j in np.argsort(-ratio)
               if ratio[j] > SIGNIFICANT_RATIO and j + 1 not in skip_joints][:MAX_JOINTS]
-    if not joints:
+    refit = tuple(int(j) for j in hidden_refit if ratio[j - 1] > SIGNIFICANT_RATIO)
+    if not joints and not refit:
         return None
     measured = np.vstack([sig.q for sig in signals])
     replayed = measured - r
@@ -58,5 +62,5 @@ def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=(),
     ctx = EncoderContext(belief=model, joints=joints, replayed=replayed, replay=replay,
                          hidden_ki=hidden, hidden_active=active,
                          hidden_ki_estimate=list(hidden_ki_estimate[0]),
-                         hidden_ki_sigma=list(hidden_ki_estimate[1]))
+                         hidden_ki_sigma=list(hidden_ki_estimate[1]), hidden_refit=refit)
     return chan, candidates("encoder", ctx, scales)
