@@ -11,7 +11,10 @@ Usage: python benchmarks/detection_sweep.py [--cases 300] [--scaling 40] [--seed
 --part scaling / sweep runs one part and keeps the other part's figures already in the
 results file (the scale-out in its own folder OUT/scaling then).
 The machine's load average is recorded next to the wall times: on a shared machine the
-scale-out ratio says as much about the other processes as about the engine.
+scale-out ratio says as much about the other processes as about the engine. So is a
+yardstick of the machine's speed: the bare plant stepping 10 simulated seconds (code the
+sweep does not change, run_benchmarks.py), best of 3 before and after the sweep, so that
+two sweeps' wall times can be compared across the machine's slow and fast hours.
 """
 
 import argparse
@@ -28,6 +31,22 @@ def _timed_sweep(config, out, workers, resume):
     t0 = time.perf_counter()
     summary = run_detection_sweep(config, out, workers=workers, resume=resume)
     return summary, time.perf_counter() - t0, load
+
+
+def machine_yardstick(repeat=3, duration=10.0):
+    """CPU seconds of the bare IRB 1600 plant stepping `duration` s (best of `repeat`)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from run_benchmarks import _bare_plant_seconds
+
+    from cornerlab.diagrams.experiment import load_models
+    from cornerlab.diagrams.square import SquareStudyConfig
+
+    config = SquareStudyConfig()
+    robot, _ = load_models(config)
+    return min(_bare_plant_seconds(robot, config.station.plant_time_step, duration)[1]
+               for _ in range(repeat))
 
 
 def main(argv=None):
@@ -75,8 +94,10 @@ def main(argv=None):
         print(json.dumps({"results": str(path), "scaling": results["scaling"]}, indent=2))
         return
     config = DetectionSweepConfig(cases=args.cases, seed=args.seed)
+    yardstick_before = machine_yardstick()
     summary, wall, load = _timed_sweep(config, args.out / "sweep", 2,
                                        resume=args.resume or bool(scaling))
+    yardstick_after = machine_yardstick()
     total = summary["wall_seconds"]
     if scaling:  # the first cases ran in the scale-out's 2-worker sweep
         total += results["scaling"]["wall_seconds_2_workers"]
@@ -88,6 +109,8 @@ def main(argv=None):
     results["sweep"] = {k: summary[k] for k in keep}
     results["sweep"]["wall_seconds"] = total
     results["sweep"]["load_average_at_start"] = load
+    results["sweep"]["bare_plant_10s_cpu_seconds"] = {"before": yardstick_before,
+                                                      "after": yardstick_after}
     results["sweep"]["command"] = command_line()
     path = write_results(args.name, results)
     print(json.dumps({"results": str(path), **{k: results["sweep"][k] for k in keep[:14]},
