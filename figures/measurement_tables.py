@@ -92,6 +92,10 @@ def _detection_sweep(r: dict) -> str:
         scale += ("\n\n" if not scale else " ") + (
             f"All {sweep['cases']} cases on {sweep['workers']} workers: "
             f"{_s(sweep['wall_seconds'], 0)} (goal ≤ 15 min).")
+    stick = sweep.get("bare_plant_10s_cpu_seconds")
+    if stick:
+        scale += (" The machine's speed, the bare plant stepping 10 s (CPU, best of 3): "
+                  f"{stick['before']:.2f} s before the sweep, {stick['after']:.2f} s after.")
     return table + scale
 
 
