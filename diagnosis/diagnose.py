@@ -215,7 +215,9 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
     Only joints the other channels left without a cause: on a joint with one, what its
     encoders keep is mostly that cause's imperfect linear fit, which a closed-loop
     signature would partly absorb. A robot-wide cause in the torques (a payload, a dead
-    time) moves every joint's encoders, so with one named no joint is tried."""
+    time) moves every joint's encoders, so with one named no joint is tried. The one
+    exception: a joint whose only cause is a hidden gain the torque log named, which the
+    encoders fit again (that gain only)."""
     from cornerlab.diagnosis.channels.encoder import build_encoder_channel
     from cornerlab.diagnosis.selection import select_channel
 
@@ -269,6 +271,9 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
     if not any(id(f) in added for f in again.kept) and all(
             id(f) in added for f, _ in again.dropped):
         return verified
+    if any(id(f) in added and f.candidate.joint in refitted
+           and f.candidate.effect == "hidden_integrator" for f, _ in again.dropped):
+        return verified  # the encoders' refit did not hold up: the torque log's gain stands
     again.dropped = verified.dropped + [(f, r) for f, r in again.dropped if id(f) not in added]
     return again
 
