@@ -7,10 +7,10 @@ closed loop far above their resolution, so the gains are refined on the encoder
 residual of the replay: scipy's bounded least squares over replays, on the fitting rows
 only, with the Jacobian taken once at the start from one replay with every gain stepped
 (the chord method, each gain's column its own joint's encoders), then one replay per
-iteration, each gain held within the
-tolerance band around its default (DRIVE_TOLERANCE) and within 2 sigma of the torque
-log's estimate. A gain beyond the band stays a cause for the catalog
-(`hidden_integrator`, which the encoder channel also fits through the closed loop).
+iteration, each gain held within the tolerance band around its default (DRIVE_TOLERANCE)
+and within 2 sigma of the torque log's estimate. A gain beyond the band stays a cause
+for the catalog (`hidden_integrator`, which the encoder channel also fits through the
+closed loop).
 """
 
 import numpy as np
