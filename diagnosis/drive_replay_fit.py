@@ -39,7 +39,9 @@ def own_joint_chord_jacobian(fun, z0, f0, lo, hi, step, joints, num_joints):
     iteration (the chord method). A drive's integral torque moves its own joint: another
     joint's encoder sees it only through the mass matrix's coupling, far below its own
     response, so a joint-by-joint difference (one replay per gain) bought little for its
-    cost. (`refinement.chord_jacobian` is the full-column form.)"""
+    cost. (`refinement.chord_jacobian` is the full-column form; the encoder channel's
+    `EncoderContext.own_joint_sensitivities` is the same idea on models, not on this flat
+    residual of the drive's gains.)"""
     cache = {}
 
     def jac(z):
