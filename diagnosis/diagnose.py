@@ -253,10 +253,10 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
                     for r in out.rejected)
     if not out.effects:
         return verified
-    refitted = {f.candidate.joint for f in out.effects if f.candidate.effect ==
-                "hidden_integrator" and f.candidate.joint in from_torque_log}
-    earlier = [f for f in verified.kept if f is not from_torque_log.get(f.candidate.joint)
-               or f.candidate.joint not in refitted]
+    refits = {id(f) for f in out.effects if f.candidate.effect == "hidden_integrator"
+              and f.candidate.joint in from_torque_log}
+    replaced = {id(from_torque_log[f.candidate.joint]) for f in out.effects if id(f) in refits}
+    earlier = [f for f in verified.kept if id(f) not in replaced]
     # The verified model's replay is the new causes' leave-one-out (not replayed again),
     # except a refitted gain's: that is the model without the gain the torque log named.
     again = _verify(runs, signals, belief, earlier + out.effects, nominal_res,
@@ -271,8 +271,7 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
     if not any(id(f) in added for f in again.kept) and all(
             id(f) in added for f, _ in again.dropped):
         return verified
-    if any(id(f) in added and f.candidate.joint in refitted
-           and f.candidate.effect == "hidden_integrator" for f, _ in again.dropped):
+    if any(id(f) in refits for f, _ in again.dropped):
         return verified  # the encoders' refit did not hold up: the torque log's gain stands
     again.dropped = verified.dropped + [(f, r) for f, r in again.dropped if id(f) not in added]
     return again
