@@ -77,7 +77,12 @@ def build_replay(run, model, *, station_config=None) -> ReplayDiagram:
     experiment = build_experiment(
         model, player(period, q_ref, qd_ref, tau_ff, gains=scheduled, name="replay"), config,
         name="replay")
-    return ReplayDiagram(experiment, duration, q_ref[0], tau_ff[0], k)
+    # The log's record of the last sample is published one controller period after it
+    # (diagrams/simulate._sampled_log), at `duration` itself; rounding in the run's times
+    # put that publish past the end in a quarter of a sweep's runs, which were replayed a
+    # sample short (and lost their encoder channel). Half a period more keeps it inside
+    # and publishes nothing else.
+    return ReplayDiagram(experiment, duration + 0.5 * period, q_ref[0], tau_ff[0], k)
 
 
 def replay_run(run, model, *, progress=False, station_config=None):

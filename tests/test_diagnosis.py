@@ -211,18 +211,33 @@ def test_two_hidden_effects_are_both_named(tmp_path):
     assert report["gain"]["camera"] >= 0.5 and report["gain"]["torque"] >= 0.5
 
 
-def test_replay_reproduces_a_nominal_run(tmp_path):
-    """The replay diagram produces the same signals as the run (same robot: exact)."""
+def test_replay_reproduces_a_nominal_run_sample_for_sample(tmp_path):
+    """The replay diagram produces the same signals as the run (same robot: exact), every
+    sample of it, whatever the run's length: the run cut after N samples is replayed N
+    samples long. The last sample's log record is due exactly at the replay's end; with
+    the run's decimal times some lengths put it a rounding error past the end (checked
+    below, so the test has such a length), and those replays lost their last sample."""
+    import dataclasses as dc
+
     from cornerlab.diagnosis.replay import replay_run
     from cornerlab.models.robot_params import default_robot
     from cornerlab.runs.run_format import read_run
 
     run_dir = make_lab_data("sine", [], tmp_path, seed=3, experiment_config=SHORT)
-    run = read_run(run_dir)
-    replay = replay_run(run, default_robot())
-    k = len(replay.t)
-    np.testing.assert_allclose(replay.q, run.matrix("q")[:k], atol=1e-12)
-    np.testing.assert_allclose(replay.tau, run.matrix("tau")[:k], atol=1e-9)
+    full = read_run(run_dir)
+    period = full.meta.period
+    lengths = range(len(full.t) - 6, len(full.t) + 1)
+    # What the replay's end was before: the run's span plus one period, in floating point.
+    rounded_short = [n for n in lengths if (full.t[n - 1] - full.t[0]) + period < n * period]
+    assert rounded_short, "no length in this range has the rounding case"
+    for n in lengths:
+        run = dc.replace(full, axis={k: v[:n] for k, v in full.axis.items()},
+                         camera={k: v[full.camera["t"] <= full.t[n - 1]]
+                                 for k, v in full.camera.items()})
+        replay = replay_run(run, default_robot())
+        assert len(replay.t) == n, (n, len(replay.t))
+        np.testing.assert_allclose(replay.q, run.matrix("q"), atol=1e-12)
+        np.testing.assert_allclose(replay.tau, run.matrix("tau"), atol=1e-9)
 
 
 def test_camera_clock_offset_is_estimated_and_reported(tmp_path):
