@@ -66,7 +66,7 @@ def _kuka(out: Path, progress: bool, engine: dict) -> dict:
     if not (Path(data) / "A").exists():
         print(f"KUKA KR300 data not found in {data}: set CORNERLAB_KUKA_DATA (skipped)")
         return {"skipped": f"no data in {data}"}
-    return run_kuka_study(out, progress=progress)
+    return run_kuka_study(out, progress=progress, **engine)
 
 
 def _diagnose_lab_twin(out: Path, progress: bool, engine: dict) -> dict:
@@ -135,43 +135,35 @@ DEPENDS = {"friction_validation": ("friction_identification",), "compare": ("opt
 SOFT_DEPENDS = {"fidelity": ("friction_identification", "optimize")}
 
 # Parts whose own cases go to the study's cluster (below, `_run_part`).
-FANS_OUT = {"optimize", "friction_validation"}
+FANS_OUT = {"optimize", "friction_validation", "kuka_kr300"}
 
-# Longest first within a wave (measured wall_seconds, idle machine order), so the two
-# workers finish a wave together rather than one waiting on a long part started last.
-_LONGEST_FIRST = ["optimize", "friction_validation", "fidelity", "friction_identification",
-                  "kuka_kr300", "thesis_puzzle", "compare", "diagnosis_lab_twin",
-                  "square_abb"]
+# Longest first among the parts ready together (measured wall_seconds, idle machine
+# order): Dask starts what was submitted first, so a long part does not start last.
+_LONGEST_FIRST = ["kuka_kr300", "optimize", "friction_validation", "fidelity",
+                  "friction_identification", "thesis_puzzle", "compare",
+                  "diagnosis_lab_twin", "square_abb"]
 
 
-def _waves(names: list[str]) -> list[list[str]]:
-    """The selected parts in waves: a part runs in the wave after the last of its
-    (selected) dependencies; a dependency not selected is read from its kept folder. No
-    wave holds two sweeping parts (FANS_OUT; each holds a waiting worker, `_run_part`)."""
-    level: dict[str, int] = {}
-    sweeping: set[int] = set()
+def _submission_order(names: list[str]) -> list[str]:
+    """The selected parts, each after its (selected) dependencies, longest first among
+    those at the same depth; a dependency not selected is read from its kept folder."""
+    depth: dict[str, int] = {}
     for name in names:  # PARTS order lists every dependency before its dependents
-        deps = [d for d in DEPENDS.get(name, ()) + SOFT_DEPENDS.get(name, ()) if d in level]
-        level[name] = 1 + max((level[d] for d in deps), default=-1)
-        while name in FANS_OUT and level[name] in sweeping:
-            level[name] += 1
-        if name in FANS_OUT:
-            sweeping.add(level[name])
-    waves = [[] for _ in range(1 + max(level.values(), default=-1))]
-    for name in sorted(names, key=lambda n: (_LONGEST_FIRST + [n]).index(n)):
-        waves[level[name]].append(name)
-    return waves
+        deps = [d for d in DEPENDS.get(name, ()) + SOFT_DEPENDS.get(name, ()) if d in depth]
+        depth[name] = 1 + max((depth[d] for d in deps), default=-1)
+    return sorted(names, key=lambda n: (depth[n], (_LONGEST_FIRST + [n]).index(n)))
 
 
 def _run_part(name: str, part, out: Path, progress: bool, inline_workers=None) -> dict:
     """One study part as a case of the Dask engine (module level: it is pickled).
 
     Nested sweeps: a part that sweeps (the multi-start's 32 solves, the friction
-    validation's runs) must not start a LocalCluster inside a worker: a worker's process
-    is a daemon that cannot start worker processes, and two clusters on two cores would
-    run four processes at once. Its cases go to the study's own cluster instead, and its
-    worker waits for them (the study's local cluster has one worker more than the cores
-    for that; the waves never hold two sweeping parts). Not `secede`/`worker_client`:
+    validation's runs, the two KR300 diagnoses) must not start a LocalCluster inside a
+    worker: a worker's process is a daemon that cannot start worker processes, and two
+    clusters on two cores would run four processes at once. Its cases go to the study's
+    own cluster instead, and its worker waits for them: a WAITING worker of the study's
+    local cluster, beside one compute worker per core (sweeps/engine.py). Not
+    `secede`/`worker_client`:
     that runs a second task in the waiting part's process, in another thread, and
     concurrent imports there failed (`KeyError: 'scipy'` in a measured `make study`);
     one task per process keeps pydrake and scipy single-threaded. Every other part runs
@@ -196,12 +188,13 @@ def run_main_study(out: Path, progress: bool = True, parts=None, results: bool =
     ``results``, each part's summary also becomes docs/results/study_<part>.json.
 
     The parts are cases of the Dask engine (`sweeps.engine.run_cases`: `workers` local
-    processes or the cluster at `scheduler`), in waves that respect DEPENDS; one part
-    alone, or workers=1, runs in this process. A part that fails is recorded in
-    summary.json (``failed``: its error) and the others go on. ``table`` replaces PARTS
+    processes or the cluster at `scheduler`), each started when the parts it reads
+    (DEPENDS, SOFT_DEPENDS) have finished; one part alone, or workers=1, runs in this
+    process. A part that fails is recorded in summary.json (``failed``: its error), the
+    parts that need it are skipped and the others go on. ``table`` replaces PARTS
     (tests)."""
     from cornerlab.figures.study_results import publish_study_part
-    from cornerlab.sweeps.engine import CaseOutcome, default_workers, run_cases
+    from cornerlab.sweeps.engine import run_cases
 
     table = dict(table or PARTS)
     out = Path(out)
@@ -209,7 +202,7 @@ def run_main_study(out: Path, progress: bool = True, parts=None, results: bool =
     if unknown:
         raise ValueError(f"study: unknown part(s) {', '.join(unknown)}; "
                          f"known: {', '.join(table)}")
-    names = [name for name in table if not parts or name in parts]
+    names = _submission_order([name for name in table if not parts or name in parts])
     summary = {"parts": {}, "wall_seconds": {}, "failed": {}}
     inline = (workers == 1 or len(names) == 1) and not scheduler
     t0 = time.perf_counter()
@@ -229,32 +222,30 @@ def run_main_study(out: Path, progress: bool = True, parts=None, results: bool =
         if progress:
             state = "done" if outcome.ok else f"FAILED ({outcome.error})"
             print(f"== {name}: {state} in {outcome.wall_seconds:.0f} s", flush=True)
-            if not outcome.ok:
+            if not outcome.ok and outcome.traceback:
                 print(outcome.traceback, flush=True)
         if results and outcome.ok:
             publish_study_part(name, outcome.value)
 
-    for wave in _waves(names):
-        cases, keys = [], []
-        for name in wave:
-            missing = [d for d in DEPENDS.get(name, ()) if d in summary["failed"]]
-            if missing:
-                finished(CaseOutcome(-1, name, False,
-                                     error=f"skipped: needs {', '.join(missing)}, which failed"))
-                continue
-            # Inline, a part shows its own progress bars; on workers the study's bar and
-            # the lines above do (bars from two processes would interleave).
-            cases.append((name, table[name], out / name, progress and inline,
-                          workers if inline else None))
-            keys.append(name)
-        if not cases:
-            continue
-        waiting = sum(key in FANS_OUT for key in keys)  # 0 or 1 (`_waves`)
-        local = None if (inline or scheduler) else (workers or default_workers()) + waiting
-        _, engine = run_cases(_run_part, cases, keys=keys, workers=local,
-                              scheduler=scheduler, on_result=finished, progress=progress,
-                              description=f"study parts ({', '.join(keys)})", inline=inline)
-        summary["engine"] = {"engine": engine.engine, "workers": engine.workers}
+    index = {name: i for i, name in enumerate(names)}
+    after = [[index[d] for d in DEPENDS.get(n, ()) + SOFT_DEPENDS.get(n, ()) if d in index]
+             for n in names]
+    needs = [[index[d] for d in DEPENDS.get(n, ()) if d in index] for n in names]
+    sweeping = [i for i, n in enumerate(names) if n in FANS_OUT]
+    if scheduler:
+        # A cluster started elsewhere has no waiting workers: a sweeping part holds one
+        # of its workers, so they run one after another.
+        for earlier, later in zip(sweeping, sweeping[1:], strict=False):
+            after[later].append(earlier)
+    # Inline, a part shows its own progress bars; on workers the study's bar and the
+    # lines above do (bars from two processes would interleave).
+    cases = [(name, table[name], out / name, progress and inline,
+              workers if inline else None) for name in names]
+    _, engine = run_cases(_run_part, cases, keys=names, workers=None if inline else workers,
+                          scheduler=scheduler, on_result=finished, progress=progress,
+                          description="study parts", inline=inline, after=after,
+                          needs=needs, waiting=None if inline else sweeping)
+    summary["engine"] = {"engine": engine.engine, "workers": engine.workers}
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))
     if summary["failed"]:

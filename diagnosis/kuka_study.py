@@ -47,11 +47,31 @@ def find_runs(data_dir=None) -> dict:
     return found
 
 
-def run_kuka_study(out_dir, data_dir=None, *, progress=True) -> dict:
+def _fit_and_score(fit: str, test: str, runs: dict, out: Path, progress: bool) -> dict:
+    """One half of the study (a case of the engine, module level: it is pickled): the
+    diagnosis of run `fit` and its extended model scored on run `test`."""
     from cornerlab.diagnosis.diagnose import diagnose
     from cornerlab.diagnosis.score import score
+
+    t0 = time.perf_counter()
+    report = diagnose([runs[fit]], out / f"diagnose_{fit}", progress=progress)
+    report.pop("_extended", None)
+    wall = {f"diagnose_{fit}": time.perf_counter() - t0}
+    t0 = time.perf_counter()
+    sc = score([runs[test]], report["extended_model"], out / f"score_{fit}_on_{test}",
+               progress=progress, keep_residuals=True)
+    wall[f"score_{fit}_on_{test}"] = time.perf_counter() - t0
+    return {"report": report, "score": sc, "wall_seconds": wall}
+
+
+def run_kuka_study(out_dir, data_dir=None, *, progress=True, workers=None,
+                   scheduler=None) -> dict:
+    """Both runs diagnosed, each scored on the other: the two halves are cases of the
+    Dask engine (`workers` local processes, default 2; workers=1 in this process; or the
+    cluster at `scheduler`)."""
     from cornerlab.importers.kuka_kr300 import import_kuka_run
     from cornerlab.runs.atomic import write_text_atomic
+    from cornerlab.sweeps.engine import run_cases
 
     wall0 = time.perf_counter()
     out = Path(out_dir)
@@ -59,17 +79,22 @@ def run_kuka_study(out_dir, data_dir=None, *, progress=True) -> dict:
     runs = {name: import_kuka_run(src, out / "runs" / name, overwrite=True)
             for name, src in sources.items()}
     summary = {"runs": {k: str(v) for k, v in runs.items()}, "wall_seconds": {}}
+    pairs = (("A", "B"), ("B", "A"))
+    inline = workers == 1 and not scheduler
+    # On workers the engine's bar shows the halves (bars from two processes interleave).
+    outcomes, _ = run_cases(_fit_and_score, [(fit, test, runs, out, progress and inline)
+                                             for fit, test in pairs],
+                            keys=[f"{fit}->{test}" for fit, test in pairs], workers=workers,
+                            scheduler=scheduler, progress=progress,
+                            description="KR300 diagnoses", inline=inline)
+    failed = [f"{o.key}: {o.error}" for o in outcomes if not o.ok]
+    if failed:
+        raise RuntimeError(f"KR300 study: {'; '.join(failed)}")
     diagnoses, scores = {}, {}
-    for fit, test in (("A", "B"), ("B", "A")):
-        t0 = time.perf_counter()
-        report = diagnose([runs[fit]], out / f"diagnose_{fit}", progress=progress)
-        report.pop("_extended", None)
-        summary["wall_seconds"][f"diagnose_{fit}"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        sc = score([runs[test]], report["extended_model"], out / f"score_{fit}_on_{test}",
-                   progress=progress, keep_residuals=True)
-        summary["wall_seconds"][f"score_{fit}_on_{test}"] = time.perf_counter() - t0
-        diagnoses[fit], scores[f"{fit}->{test}"] = report, sc
+    for (fit, test), outcome in zip(pairs, outcomes, strict=True):
+        diagnoses[fit] = outcome.value["report"]
+        scores[f"{fit}->{test}"] = outcome.value["score"]
+        summary["wall_seconds"].update(outcome.value["wall_seconds"])
     summary["diagnoses"] = {k: _diagnosis_summary(v) for k, v in diagnoses.items()}
     summary["scores"] = {k: {key: v[key] for key in ("rms", "nominal_rms", "gain", "joint_rms")}
                          for k, v in scores.items()}

@@ -9,6 +9,13 @@ A case that raises is recorded as failed with its error and never stops the swee
 `timeout` a case that runs too long is recorded as timed out. `on_result` is called in the
 submitting process as each case finishes (in completion order), so a caller can write
 results as they arrive and a killed sweep keeps what it finished.
+
+Cases may wait for others (`after`, `needs`): Dask starts a case only when the cases it
+waits for have finished, so nothing holds a worker while it waits. A case that only waits
+for cases it submits itself to the same cluster (a study part that sweeps, `waiting`)
+runs on a worker of its own: a local cluster has one compute worker per core (Dask
+resource COMPUTE) and one waiting worker (WAITING) per such case, and every case that
+computes asks for COMPUTE, so the cores are never shared by more cases than they have.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import dataclasses as dc
 import os
 import time
 import traceback
+import uuid
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
@@ -59,17 +67,56 @@ def default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 2))
 
 
+# Dask worker resources of a local cluster: one COMPUTE worker per core runs the cases
+# that compute; a WAITING worker holds a case that only waits for the cases it submits.
+COMPUTE, WAITING = "compute", "waiting"
+
+
+def _run_after(fn: Callable, args: tuple, kwargs: dict, needed: dict,
+               *finished: tuple) -> tuple[bool, Any, str, str, float]:
+    """Worker side of a case that waited for others (`finished`: their _run_one results,
+    in `after` order): run it, unless one it needs failed. needed: {position in
+    `finished`: that case's key}."""
+    failed = [key for pos, key in needed.items() if not finished[pos][0]]
+    if failed:
+        return False, None, f"skipped: needs {', '.join(failed)}, which failed", "", 0.0
+    return _run_one(fn, args, kwargs)
+
+
+def _order(n: int, after, needs, waiting) -> tuple[list, list, set]:
+    """Validated (after, needs, waiting): per case the earlier cases it waits for and
+    those it needs (a subset), and the indices of the waiting cases."""
+    after = [sorted(set(a)) for a in after] if after is not None else [[] for _ in range(n)]
+    needs = [sorted(set(d)) for d in needs] if needs is not None else [[] for _ in range(n)]
+    if len(after) != n or len(needs) != n:
+        raise ValueError(f"after/needs must list {n} cases")
+    for i, (a, d) in enumerate(zip(after, needs, strict=True)):
+        if any(not 0 <= j < i for j in a):
+            raise ValueError(f"case {i} waits for a case that is not listed before it: {a}")
+        if not set(d) <= set(a):
+            raise ValueError(f"case {i} needs cases it does not wait for: {d} (after {a})")
+    waiting = set(waiting or ())
+    if any(not 0 <= i < n for i in waiting):
+        raise ValueError(f"waiting cases out of range: {sorted(waiting)}")
+    return after, needs, waiting
+
+
 def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
               keys: Sequence[str] | None = None, workers: int | None = None,
               scheduler: str | None = None, timeout: float | None = None,
               on_result: Callable[[CaseOutcome], None] | None = None,
               progress: bool = True, description: str = "cases",
-              inline: bool = False) -> tuple[list[CaseOutcome], EngineInfo]:
+              inline: bool = False, after=None, needs=None,
+              waiting=None) -> tuple[list[CaseOutcome], EngineInfo]:
     """Run fn(*case) (a tuple) or fn(**case) (a dict) for every case on Dask.
 
     Returns the outcomes in the order of `cases` and the engine that ran them.
     `inline=True` runs in this process without Dask (debugging, and the one case of
     a sweep too small to be worth a cluster); everything else goes through Dask.
+    after[i]: indices of earlier cases case i starts after; needs[i] (of those): the
+    ones it needs, whose failure records it as skipped; waiting: indices of the cases
+    that only wait for cases they submit to this cluster (each gets a WAITING worker of
+    a local cluster besides its `workers` compute workers).
     """
     cases = list(cases)
     keys = list(keys) if keys is not None else [str(i) for i in range(len(cases))]
@@ -82,6 +129,7 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
     if timeout is not None and not timeout > 0:
         raise ValueError(f"timeout must be > 0 s, got {timeout}")
     calls = [(c, {}) if isinstance(c, tuple) else ((), dict(c)) for c in cases]
+    after, needs, waiting = _order(len(cases), after, needs, waiting)
     outcomes: list[CaseOutcome | None] = [None] * len(cases)
     bar = _progress_bar(len(cases), description, progress)
 
@@ -95,8 +143,12 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
 
     if inline:
         info = EngineInfo("inline", 1, "")
+        results = []
         for i, (args, kwargs) in enumerate(calls):
-            record(i, *_run_one(fn, args, kwargs))
+            needed = {pos: keys[j] for pos, j in enumerate(after[i]) if j in needs[i]}
+            results.append(_run_after(fn, args, kwargs, needed,
+                                      *(results[j] for j in after[i])))
+            record(i, *results[-1])
         _close(bar)
         return outcomes, info
 
@@ -107,21 +159,39 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
     environment = contextlib.ExitStack()
     if scheduler:
         client = Client(scheduler)
-        info = EngineInfo("dask-scheduler", len(client.scheduler_info()["workers"]), scheduler)
+        # Its compute workers, where it declares them (a study's cluster), else all.
+        resources = [w.get("resources", {}) for w in client.scheduler_info()["workers"].values()]
+        computing = sum(COMPUTE in r for r in resources) or len(resources)
+        info = EngineInfo("dask-scheduler", computing, scheduler)
     else:
         n = workers or default_workers()
         # Single-threaded worker processes: pydrake and BLAS are not shared between cases,
         # and one case per core is the fastest layout on this 2-core machine.
         environment.enter_context(glibc_malloc_defaults())
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+                               dashboard_address=None, silence_logs=40,
+                               resources={COMPUTE: 1})
         client = Client(cluster)
+        if waiting:
+            _add_waiting_workers(cluster, client, n, len(waiting))
         info = EngineInfo("dask-local", n, cluster.scheduler_address)
     try:
-        futures = {}
+        # Resources only where the cluster declares them (a cluster started elsewhere
+        # may not: there a waiting case holds one of its workers).
+        declared = {r for w in client.scheduler_info()["workers"].values()
+                    for r in w.get("resources", {})}
+        futures, by_index = {}, {}
+        # Dask keys are the cluster's: a sweep's own token keeps two sweeps on one
+        # cluster (a study part's cases beside the parts) from sharing a key.
+        token = uuid.uuid4().hex[:8]
         for i, (args, kwargs) in enumerate(calls):
-            future = client.submit(_run_one, fn, args, kwargs, key=f"case-{keys[i]}-{i}",
-                                   pure=False)
+            role = WAITING if i in waiting else COMPUTE
+            needed = {pos: keys[j] for pos, j in enumerate(after[i]) if j in needs[i]}
+            future = client.submit(_run_after, fn, args, kwargs, needed,
+                                   *(by_index[j] for j in after[i]),
+                                   key=f"case-{keys[i]}-{i}-{token}", pure=False,
+                                   resources={role: 1} if role in declared else None)
+            by_index[i] = future
             futures[future] = i
         if timeout is None:
             for future in as_completed(list(futures)):
@@ -135,6 +205,19 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
         environment.close()
         _close(bar)
     return outcomes, info
+
+
+def _add_waiting_workers(cluster, client, compute: int, count: int) -> None:
+    """`count` WAITING workers beside a local cluster's compute workers: the local
+    cluster's own worker spec with the other resource (LocalCluster is a SpecCluster:
+    it starts what its spec lists)."""
+    template = next(iter(cluster.worker_spec.values()))
+    for k in range(count):
+        cluster.worker_spec[f"{WAITING}-{k}"] = {
+            "cls": template["cls"],
+            "options": {**template["options"], "resources": {WAITING: 1}}}
+    cluster.sync(cluster._correct_state)
+    client.wait_for_workers(compute + count)
 
 
 @contextlib.contextmanager

@@ -1,6 +1,7 @@
 """The main study's parts as cases of the Dask engine (studies.run_main_study), on toy
-parts with the real part names: dependencies in waves, a failed part recorded and the
-others kept, a sweeping part's cases on the study's own cluster (no nested cluster)."""
+parts with the real part names: each part after its dependencies, a failed part recorded
+and the others kept, a sweeping part's cases on the study's own cluster (no nested
+cluster)."""
 
 import json
 import operator
@@ -8,7 +9,7 @@ import sys
 
 import cloudpickle
 
-from cornerlab.studies import PARTS, _waves, run_main_study
+from cornerlab.studies import DEPENDS, PARTS, SOFT_DEPENDS, _submission_order, run_main_study
 
 # The toy parts below are shipped to the workers by value (this module is not
 # importable there).
@@ -45,19 +46,17 @@ TABLE = [("square_abb", _ok), ("friction_identification", _broken),
          ("friction_validation", _ok), ("optimize", _sweeping), ("compare", _reads_generator)]
 
 
-def test_waves_put_every_dependency_in_an_earlier_wave():
+def test_every_part_is_submitted_after_what_it_reads_longest_first():
     names = [name for name, _ in PARTS]
-    waves = _waves(names)
-    assert sorted(sum(waves, [])) == sorted(names)
-    wave_of = {n: i for i, wave in enumerate(waves) for n in wave}
-    assert wave_of["friction_validation"] > wave_of["friction_identification"]
-    assert wave_of["compare"] > wave_of["optimize"]
-    assert wave_of["fidelity"] > max(wave_of["optimize"], wave_of["friction_identification"])
-    # independent parts all in the first wave
-    assert {"square_abb", "diagnosis_lab_twin", "thesis_puzzle", "kuka_kr300"} <= set(waves[0])
-    # two sweeping parts never share a wave (each holds a worker waiting on its cases)
-    assert sorted(_waves(["friction_validation", "optimize"])) == [["friction_validation"],
-                                                                   ["optimize"]]
+    order = _submission_order(names)
+    assert sorted(order) == sorted(names)
+    for name in names:
+        for dep in DEPENDS.get(name, ()) + SOFT_DEPENDS.get(name, ()):
+            assert order.index(dep) < order.index(name), (dep, name)
+    # the longest independent part first (Dask starts what was submitted first)
+    assert order[0] == "kuka_kr300"
+    # a dependency left out of the selection is read from its folder: no constraint
+    assert _submission_order(["compare", "square_abb"]) == ["compare", "square_abb"]
 
 
 def _check(summary, out):
@@ -86,9 +85,8 @@ def test_study_inline_without_workers_lets_a_sweeping_part_use_its_cluster(tmp_p
 def test_study_on_dask_sweeping_part_uses_the_study_cluster(tmp_path):
     summary = run_main_study(tmp_path, progress=False, workers=2, table=TABLE)
     _check(summary, tmp_path)
-    # the last wave (compare) has no sweeping part: the 2 workers asked for
     assert summary["engine"] == {"engine": "dask-local", "workers": 2}
-    # the multi-start's cases went to the running cluster, not a nested one: its wave's
-    # cluster had one worker more (the sweeping part's, which waits on its cases)
+    # the multi-start's cases went to the running cluster, not a nested one, and to its
+    # 2 compute workers (the sweeping parts wait on workers of their own)
     assert summary["parts"]["optimize"]["engine"] == "dask-scheduler"
-    assert summary["parts"]["optimize"]["engine_workers"] == 3
+    assert summary["parts"]["optimize"]["engine_workers"] == 2

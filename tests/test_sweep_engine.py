@@ -1,6 +1,14 @@
-"""The one engine (sweeps/engine.py): its local workers' environment."""
+"""The one engine (sweeps/engine.py): its local workers' environment, cases that wait
+for others, and a case that waits for the cases it submits."""
 
+import operator
 import os
+import sys
+import time
+from pathlib import Path
+
+import cloudpickle
+import pytest
 
 from cornerlab.sweeps.engine import run_cases
 
@@ -17,3 +25,78 @@ def test_local_workers_keep_glibc_malloc_defaults_and_the_caller_its_environment
     assert engine.engine == "dask-local"
     assert [o.value for o in out] == [None, "1"]
     assert os.environ["MALLOC_TRIM_THRESHOLD_"] == "12345"
+
+
+# Cases that wait for others, and a case that waits for cases it submits itself.
+# The toy cases are shipped to the workers by value (this module is not importable there).
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+def _write_later(path):
+    time.sleep(0.5)  # a dependent started too early would find no file
+    Path(path).write_text("written")
+    return "wrote"
+
+
+def _fail():
+    raise RuntimeError("this case blew up")
+
+
+def _read(path):
+    return Path(path).read_text()
+
+
+def _constant():
+    return "ran"
+
+
+def _submit_and_wait():
+    """Like a study part that sweeps: its cases to the cluster it runs on."""
+    from distributed import get_worker
+
+    outcomes, info = run_cases(operator.mul, [(k, k) for k in range(4)], progress=False,
+                               scheduler=get_worker().scheduler.address)
+    return [o.value for o in outcomes], info.workers
+
+
+def _dependent_cases(tmp_path):
+    path = str(tmp_path / "a.txt")
+    cases = [(_write_later, path), (_fail,), (_read, path), (_constant,), (_constant,)]
+    after = [[], [], [0], [1], [1]]
+    needs = [[], [], [0], [1], []]
+    return cases, after, needs
+
+
+def _run(fn, *args):
+    return fn(*args)
+
+
+@pytest.mark.parametrize("inline", [True, False])
+def test_a_case_starts_after_the_cases_it_waits_for_and_is_skipped_when_one_it_needs_fails(
+        tmp_path, inline):
+    cases, after, needs = _dependent_cases(tmp_path)
+    out, engine = run_cases(_run, cases, keys=list("abcde"), workers=2, progress=False,
+                            inline=inline, after=after, needs=needs)
+    assert engine.engine == ("inline" if inline else "dask-local")
+    assert [o.ok for o in out] == [True, False, True, False, True]
+    assert out[2].value == "written"  # it started after case a had written the file
+    assert out[3].error == "skipped: needs b, which failed"
+    assert out[4].value == "ran"  # it only waited for b
+
+
+def test_a_case_listed_before_what_it_waits_for_is_refused():
+    with pytest.raises(ValueError, match="not listed before it"):
+        run_cases(_run, [(_constant,), (_constant,)], after=[[1], []], inline=True)
+
+
+def test_a_waiting_case_has_its_own_worker_and_its_cases_the_compute_workers():
+    """One compute worker: the waiting case's cases can only run if the waiting case does
+    not hold it (else the sweep would hang: the timeout turns that into a failure)."""
+    out, engine = run_cases(_run, [(_submit_and_wait,), (_constant,)], workers=1,
+                            progress=False, waiting=[0], timeout=120)
+    assert engine.workers == 1
+    assert out[0].ok, out[0].error
+    values, nested_workers = out[0].value
+    assert values == [k * k for k in range(4)]
+    assert nested_workers == 1  # the compute workers only
+    assert out[1].value == "ran"
