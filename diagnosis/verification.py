@@ -31,8 +31,8 @@ class VerificationConfig:
     # verified model left) must be what is left: explain at least half of its joint's
     # encoder residual. A partial projection of something else onto its sensitivity
     # (an imperfect fit of another cause) explains less. Set after the 2026-12-21 sweep
-    # of seed 0 showed both kinds; the seed-3 sweep (docs/results/
-    # detection_sweep_seed3.json) is the check on new cases.
+    # of seed 0 showed both kinds; the seed-4 sweep (docs/results/
+    # detection_sweep_seed4.json) is the check on new cases.
     min_closed_loop_contribution: float = 0.5
 
 
