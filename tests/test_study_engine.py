@@ -90,3 +90,19 @@ def test_study_on_dask_sweeping_part_uses_the_study_cluster(tmp_path):
     # 2 compute workers (the sweeping parts wait on workers of their own)
     assert summary["parts"]["optimize"]["engine"] == "dask-scheduler"
     assert summary["parts"]["optimize"]["engine_workers"] == 2
+
+
+def test_study_on_a_cluster_started_elsewhere_runs_its_sweeping_parts_one_at_a_time(tmp_path):
+    """A cluster without the study's worker resources: a sweeping part holds one of its
+    workers while it waits, so the sweeping parts are chained (two waiting at once on a
+    two-worker cluster would leave no worker for their cases)."""
+    from distributed import LocalCluster
+
+    table = TABLE + [("kuka_kr300", _sweeping)]  # a second sweeping part beside optimize
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=40) as cluster:
+        summary = run_main_study(tmp_path, progress=False, table=table,
+                                 scheduler=cluster.scheduler_address)
+    _check(summary, tmp_path)
+    assert summary["engine"] == {"engine": "dask-scheduler", "workers": 2}
+    assert summary["parts"]["kuka_kr300"]["sum"] == sum(k * k for k in range(6))
