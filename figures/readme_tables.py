@@ -302,8 +302,10 @@ def _study_wall_time(r: dict) -> str:
             ["of which setup (venv, pip install)", _minutes(r["setup_seconds"])],
             ["1-minute load average during the run (mean / max)",
              f"{load['mean']:.1f} / {load['max']:.1f} on {r['cores']} cores"],
-            ["idle estimate (wall × cores / load: a scaling estimate)",
-             _minutes(r["idle_estimate_seconds"]) if r["complete"] else "– (run incomplete)"]]
+            ["CPU of all its processes, setup included",
+             _minutes(r.get("cpu_seconds")) if r["complete"] else "– (run incomplete)"],
+            [f"the same over {r['cores']} cores: the least wall time this work can take",
+             _minutes(r.get("cpu_bound_seconds")) if r["complete"] else "– (run incomplete)"]]
     rows += [[f"part `{name}`" + (" (failed)" if name in r["failed"] else ""), _minutes(sec)]
              for name, sec in parts]
     return _table(["study wall time", "value"], rows)

@@ -40,12 +40,12 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
     Clones SOURCE (this repository) into CLONE (which must not exist), runs `make study`
     there with a time limit and writes docs/results/study_wall_time.json here: wall time,
     the 1-minute load average (mean and max over the run), each part's wall_seconds from
-    the clone's summary.json, and an idle estimate: on `cores` cores under a load L the
-    study's processes get about cores/L of a core each, so idle ~ wall x cores / L (a
-    scaling estimate, stated as such). A run past the limit is recorded as incomplete with
-    the parts it finished.
+    the clone's summary.json, and the CPU seconds of make study's processes, setup
+    included: divided by the cores, the least wall time that work can take on this
+    machine. A run past the limit is recorded as incomplete with the parts it finished.
     """
     import os
+    import resource
     import signal
     import subprocess
     import threading
@@ -69,6 +69,9 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
     subprocess.run(["git", "clone", "--quiet", str(source), str(clone)], check=True)
     log = clone.parent / f"{clone.name}.make_study.log"
     complete, returncode = True, None
+    # CPU of make study and every process it and its children waited for (the pip
+    # install, the study, its Dask workers): what the two cores had to do.
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     with open(log, "w") as stream:
         # Its own process group: past the limit, make, the study and its Dask workers
         # all stop (after the unfinished study's summary has been read).
@@ -79,6 +82,8 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         except subprocess.TimeoutExpired:
             complete = False
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     summary_file = clone / "out" / "study" / "summary.json"
     if not summary_file.is_file():  # an unfinished study is still in its temporary folder
         found = sorted(clone.glob("out/.study.*/summary.json"), key=lambda p: p.stat().st_mtime)
@@ -104,9 +109,12 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         "engine": summary.get("engine"),
         "load_average_1min": {"mean": round(mean_load, 2), "max": round(max(loads), 2)},
         "cores": cores,
-        "idle_estimate_seconds": round(wall * min(1.0, cores / mean_load), 1),
-        "idle_estimate_rule": "wall x cores / mean 1-min load (when the load exceeds the "
-                              "cores); a scaling estimate, not a measurement",
+        # Measured only for a complete run (a stopped one's processes were killed, not
+        # all waited for).
+        "cpu_seconds": round(cpu, 1) if complete else None,
+        "cpu_seconds_rule": "user + system time of make study and the processes it waited "
+                            "for, setup included (resource.RUSAGE_CHILDREN)",
+        "cpu_bound_seconds": round(cpu / cores, 1) if complete else None,
     }
     write_results("study_wall_time", results,
                   command=f"python -m cornerlab.figures.study_results --clone {clone} "

@@ -130,6 +130,9 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
         raise ValueError(f"timeout must be > 0 s, got {timeout}")
     calls = [(c, {}) if isinstance(c, tuple) else ((), dict(c)) for c in cases]
     after, needs, waiting = _order(len(cases), after, needs, waiting)
+    # Per case, {position in its `after`: key} of the cases it needs.
+    needed = [{pos: keys[j] for pos, j in enumerate(a) if j in d}
+              for a, d in zip(after, needs, strict=True)]
     outcomes: list[CaseOutcome | None] = [None] * len(cases)
     bar = _progress_bar(len(cases), description, progress)
 
@@ -145,8 +148,7 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
         info = EngineInfo("inline", 1, "")
         results = []
         for i, (args, kwargs) in enumerate(calls):
-            needed = {pos: keys[j] for pos, j in enumerate(after[i]) if j in needs[i]}
-            results.append(_run_after(fn, args, kwargs, needed,
+            results.append(_run_after(fn, args, kwargs, needed[i],
                                       *(results[j] for j in after[i])))
             record(i, *results[-1])
         _close(bar)
@@ -159,10 +161,6 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
     environment = contextlib.ExitStack()
     if scheduler:
         client = Client(scheduler)
-        # Its compute workers, where it declares them (a study's cluster), else all.
-        resources = [w.get("resources", {}) for w in client.scheduler_info()["workers"].values()]
-        computing = sum(COMPUTE in r for r in resources) or len(resources)
-        info = EngineInfo("dask-scheduler", computing, scheduler)
     else:
         n = workers or default_workers()
         # Single-threaded worker processes: pydrake and BLAS are not shared between cases,
@@ -174,20 +172,22 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
         client = Client(cluster)
         if waiting:
             _add_waiting_workers(cluster, client, n, len(waiting))
-        info = EngineInfo("dask-local", n, cluster.scheduler_address)
     try:
         # Resources only where the cluster declares them (a cluster started elsewhere
-        # may not: there a waiting case holds one of its workers).
-        declared = {r for w in client.scheduler_info()["workers"].values()
-                    for r in w.get("resources", {})}
+        # may not: there a waiting case holds one of its workers); its compute workers
+        # are then all of them.
+        resources = [w.get("resources", {}) for w in client.scheduler_info()["workers"].values()]
+        declared = set().union(*resources)
+        info = EngineInfo("dask-scheduler" if scheduler else "dask-local",
+                          sum(COMPUTE in r for r in resources) or len(resources),
+                          scheduler or cluster.scheduler_address)
         futures, by_index = {}, {}
         # Dask keys are the cluster's: a sweep's own token keeps two sweeps on one
         # cluster (a study part's cases beside the parts) from sharing a key.
         token = uuid.uuid4().hex[:8]
         for i, (args, kwargs) in enumerate(calls):
             role = WAITING if i in waiting else COMPUTE
-            needed = {pos: keys[j] for pos, j in enumerate(after[i]) if j in needs[i]}
-            future = client.submit(_run_after, fn, args, kwargs, needed,
+            future = client.submit(_run_after, fn, args, kwargs, needed[i],
                                    *(by_index[j] for j in after[i]),
                                    key=f"case-{keys[i]}-{i}-{token}", pure=False,
                                    resources={role: 1} if role in declared else None)
