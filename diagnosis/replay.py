@@ -16,7 +16,7 @@ CHANNELS = ("encoder", "torque", "camera", "link")
 @dc.dataclass
 class ReplayDiagram:
     experiment: object  # diagrams.experiment.Experiment: the replay diagram and its loggers
-    duration: float  # s, the run's
+    duration: float  # s simulated: the run's, and half a controller period (build_replay)
     q0: np.ndarray  # the first logged reference: the robot starts at rest there
     tau_ff0: np.ndarray  # the first feedforward: the drive starts settled on it
     oversampling: int  # controller samples per logged sample
