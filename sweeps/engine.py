@@ -13,9 +13,10 @@ results as they arrive and a killed sweep keeps what it finished.
 Cases may wait for others (`after`, `needs`): Dask starts a case only when the cases it
 waits for have finished, so nothing holds a worker while it waits. A case that only waits
 for cases it submits itself to the same cluster (a study part that sweeps, `waiting`)
-runs on a worker of its own: a local cluster has one compute worker per core (Dask
-resource COMPUTE) and one waiting worker (WAITING) per such case, and every case that
-computes asks for COMPUTE, so the cores are never shared by more cases than they have.
+runs on a worker of its own: the local cluster of such a sweep has one compute worker per
+core (Dask resource COMPUTE) and one waiting worker (WAITING) per such case, and every
+case that computes asks for COMPUTE, so the cores are never shared by more cases than
+they have.
 """
 
 from __future__ import annotations
@@ -72,6 +73,24 @@ def default_workers() -> int:
 COMPUTE, WAITING = "compute", "waiting"
 
 
+# The Dask event topic on which a case announces that it starts (its timeout's clock).
+CASE_STARTED = "cornerlab-case-started"
+
+
+def _announce_start() -> None:
+    """Tell the scheduler this worker starts its current task now. The scheduler's
+    `processing` is no clock: it counts tasks a worker holds queued (one beyond its
+    thread by default, every one of them when the tasks need a resource)."""
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):  # not on a Dask worker
+        return
+    worker.log_event(CASE_STARTED, {"key": worker.get_current_task(),
+                                    "worker": worker.address})
+
+
 def _run_after(fn: Callable, args: tuple, kwargs: dict, needed: dict,
                *finished: tuple) -> tuple[bool, Any, str, str, float]:
     """Worker side of a case that waited for others (`finished`: their _run_one results,
@@ -80,6 +99,7 @@ def _run_after(fn: Callable, args: tuple, kwargs: dict, needed: dict,
     failed = [key for pos, key in needed.items() if not finished[pos][0]]
     if failed:
         return False, None, f"skipped: needs {', '.join(failed)}, which failed", "", 0.0
+    _announce_start()
     return _run_one(fn, args, kwargs)
 
 
@@ -168,7 +188,7 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
         environment.enter_context(glibc_malloc_defaults())
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=40,
-                               resources={COMPUTE: 1})
+                               resources={COMPUTE: 1} if waiting else None)
         client = Client(cluster)
         if waiting:
             _add_waiting_workers(cluster, client, n, len(waiting))
@@ -255,8 +275,8 @@ def _record_future(future, i: int, record) -> None:
 def _wait_with_timeouts(client, futures, pending, timeout, record) -> None:
     """Collect results as they finish; cancel and record cases past their time limit.
 
-    A case's clock starts when the scheduler reports it processing on a worker, so cases
-    queued behind others are not timed out for waiting.
+    A case's clock starts when it announces its start (`_announce_start`, seen within a
+    poll), so cases queued behind others are not timed out for waiting.
     """
     from distributed import wait
 
@@ -272,11 +292,11 @@ def _wait_with_timeouts(client, futures, pending, timeout, record) -> None:
             pending.discard(future)
             _record_future(future, futures[future], record)
         now = time.perf_counter()
-        for worker, keys in client.processing().items():
-            for key in keys:
-                if key in by_key and by_key[key] in pending:
-                    started.setdefault(by_key[key], now)
-                    worker_of[by_key[key]] = worker
+        for _, event in client.get_events(CASE_STARTED):
+            future = by_key.get(event["key"])
+            if future is not None and future in pending:
+                started.setdefault(future, now)
+                worker_of[future] = event["worker"]
         for future, t0 in list(started.items()):
             if future in pending and now - t0 > timeout:
                 future.cancel()

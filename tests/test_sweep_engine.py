@@ -100,3 +100,18 @@ def test_a_waiting_case_has_its_own_worker_and_its_cases_the_compute_workers():
     assert values == [k * k for k in range(4)]
     assert nested_workers == 1  # the compute workers only
     assert out[1].value == "ran"
+
+
+def _sleep(seconds):
+    time.sleep(seconds)
+    return seconds
+
+
+def test_a_case_queued_behind_others_is_not_timed_out_for_waiting():
+    """One worker, four 1.5 s cases and a 2.5 s limit: each runs within it, though the
+    last waits 4.5 s for the worker (Dask's `processing` already lists the next case on
+    the worker while one runs: no clock). A case that runs past the limit is stopped."""
+    out, _ = run_cases(_sleep, [(1.5,)] * 4 + [(30.0,)], workers=1, progress=False,
+                       timeout=2.5)
+    assert [o.ok for o in out[:4]] == [True] * 4, [o.error for o in out]
+    assert out[4].error == "timeout after 2.5 s"
