@@ -68,8 +68,9 @@ def default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 2))
 
 
-# Dask worker resources of a local cluster: one COMPUTE worker per core runs the cases
-# that compute; a WAITING worker holds a case that only waits for the cases it submits.
+# Dask worker resources of the local cluster of a sweep with waiting cases: one COMPUTE
+# worker per core runs the cases that compute; a WAITING worker holds a case that only
+# waits for the cases it submits. A plain sweep's cluster declares none.
 COMPUTE, WAITING = "compute", "waiting"
 
 
