@@ -445,7 +445,8 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
             "text": entry(cand.effect).text,
         })
     aliases = [_alias(a) for a in core.aliases]
-    series = _unexplained_series(signals, extended_res, nominal_res)
+    series = _unexplained_series(signals, extended_res, nominal_res,
+                                 torque_noise=drive.torque_noise if drive is not None else None)
     series += _dynamics_series(signals, extended, belief, axis_config)
     found, tested = find_unexplained(series)
     report = {
@@ -523,9 +524,11 @@ def _alias(group):
             "separating_experiment": "; ".join(dict.fromkeys(e for e in experiments if e))}
 
 
-def _unexplained_series(signals, extended_res, nominal_res):
+def _unexplained_series(signals, extended_res, nominal_res, torque_noise=None):
     """Every channel and joint of the extended model's residual, with the signals its
-    character is read against (log rows; camera rows for the camera's axes)."""
+    character is read against (log rows; camera rows for the camera's axes). torque_noise:
+    the torque log's own noise per joint (the drive estimate's), the torque series'
+    sensor noise."""
     from cornerlab.diagnosis.channels.camera import interp_columns
 
     series = []
@@ -542,6 +545,8 @@ def _unexplained_series(signals, extended_res, nominal_res):
                     continue
                 series.append({**base, "channel": name, "joint": j + 1, "r": x[:, j],
                                "nominal_rms": float(np.sqrt(np.mean(xn[:, j] ** 2)))})
+                if name == "torque" and torque_noise is not None:
+                    series[-1]["sensor_noise"] = float(torque_noise[j])
         if res.camera is not None:
             ct = res.camera_t
             cam = {"t": ct, "q": sig.camera_q, "qd": interp_columns(ct, sig.t, sig.qd),
@@ -674,6 +679,12 @@ def describe_unexplained(u) -> str:
     if ch.get("dominant_frequency_hz") is not None:
         words.append(f"dominant frequency {ch['dominant_frequency_hz']:.3g} Hz "
                      f"({ch['dominant_frequency_power_share']:.0%} of its power)")
+    fast = u.get("fast_oscillation")
+    if fast:
+        change = fast["sample_to_sample_noise"]
+        words.append(f"a fast oscillation: it changes {_num(change, '.2g')} from sample to "
+                     f"sample, {change / fast['sensor_noise']:.0f}x the sensor's noise (a "
+                     "limit cycle: a gear gap rattling, or a loop at its stability limit)")
     return "; ".join(words)
 
 

@@ -8,7 +8,15 @@ is seen there as itself, in the replay only through the loop's response to it.
 A residual is at its noise floor when its RMS is close to the white noise its sample-
 to-sample differences show (robust_sigma): ratio = RMS / noise. Above `ratio_limit`
 (and above the channel's numerical floor, and not mostly removed by the extension) it
-is *unexplained*, and described by its character:
+is *unexplained*, and described by its character.
+
+Where the sensor's own noise is known (the torque log's, from the drive law's residual,
+diagnosis/drive_estimation.py) and the differences show far more (`fast_factor` times),
+the residual changes fast from sample to sample but is not the sensor's noise: a fast
+oscillation (a limit cycle: a gear gap rattling, a loop at its stability limit). Its
+noise floor is then the sensor's (a gap rattling at 49 Hz on axis 1 left a 32 N m torque
+residual whose differences read as 32 N m of "noise" on a log with 0.3 N m). The
+character:
 
   correlation with the position of each joint (the strongest named), the velocity (and
   the time shift r = lead x velocity it would be), the sign of the velocity, the
@@ -39,6 +47,10 @@ class UnexplainedConfig:
     min_remaining_share: float = 0.2
     min_cycles: float = 2.0
     periodic_r2: float = 0.5
+    # Sample-to-sample noise above this many times the sensor's is a fast oscillation: in
+    # seed 4's 300 sweep cases the torque residuals' read 0.85-1.65 times the drive's
+    # torque noise estimate (1788 joints), except two rattling gaps' (107 and 386 times).
+    fast_factor: float = 3.0
 
 
 def noise_level(x):
@@ -139,7 +151,8 @@ def character(r, t, q, qd, qdd, tau, joint, config: UnexplainedConfig):
 
 def find_unexplained(series, config: UnexplainedConfig | None = None):
     """series: [{channel, joint (1-based or None), axis, r, nominal_rms, t, q, qd, qdd,
-    tau}]. Returns the unexplained entries (report.json's `unexplained[]`) and the
+    tau[, sensor_noise]}] (sensor_noise: the sensor's own noise sigma, where known).
+    Returns the unexplained entries (report.json's `unexplained[]`) and the
     per-series noise test (every series, for the report)."""
     config = config or UnexplainedConfig()
     found, tested = [], []
@@ -152,13 +165,22 @@ def find_unexplained(series, config: UnexplainedConfig | None = None):
         rms = float(np.sqrt(np.mean(r ** 2)))
         # The noise floor: the white noise, or the channel's numerical floor when the
         # residual is almost noise-free (a quantized encoder's differences are mostly 0).
-        noise = max(noise_level(r), 0.5 * FLOOR[s["channel"]])
+        floor = 0.5 * FLOOR[s["channel"]]
+        noise = max(noise_level(r), floor)
+        sensor = s.get("sensor_noise")
+        fast = sensor is not None and np.isfinite(sensor) and \
+            noise > config.fast_factor * max(float(sensor), floor)
+        if fast:
+            sample_to_sample, noise = noise, max(float(sensor), floor)
         ratio = rms / noise if noise > 0 else float("inf")
         share = rms / s["nominal_rms"] if s.get("nominal_rms") else 1.0
         row = {"channel": s["channel"], "joint": s["joint"], "rms": rms, "noise": noise,
                "ratio": ratio, "remaining_share": share}
         if s.get("axis"):
             row["axis"] = s["axis"]
+        if fast:
+            row["fast_oscillation"] = {"sample_to_sample_noise": sample_to_sample,
+                                       "sensor_noise": noise}
         tested.append(row)
         if ratio > config.ratio_limit and rms > FLOOR[s["channel"]] \
                 and share >= config.min_remaining_share:

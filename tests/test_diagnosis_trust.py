@@ -280,3 +280,53 @@ def test_block_jackknife_stderr_against_closed_forms():
 
     short = np.arange(20 * 3 - 1)
     assert np.all(block_jackknife_stderr(np.ones((len(short), 1)), np.sin(short), short) == 0)
+
+
+def test_a_rattling_gear_gap_is_unexplained_as_a_fast_oscillation(tmp_path):
+    """A 0.64 mrad gap on axis 1 (seed 4's sweep case 233, a circle): in the lab twin the
+    motor rattles in the gap at ~50 Hz, 32 N m in the torque log, whose own noise is
+    0.1 % of axis 1's torque limit (LabDrive: 0.3 N m). The sample-to-sample change of
+    that residual is no sensor noise: joint 1's torque is unexplained, its noise floor the
+    drive estimate's, with the character of a fast oscillation."""
+    from cornerlab.truths.library import Truth
+    from cornerlab.truths.twin import make_truth_run
+
+    run = make_truth_run("circle", Truth("backlash", 1, 6.37e-4), tmp_path / "t",
+                         seed=4_000_233,
+                         experiment_config=ExperimentConfig(duration=3.0, circle_travel_time=4.0))
+    report = diagnose([run], tmp_path / "diagnosis", progress=False)
+    torque_noise = report["drive_settings"]["torque_noise_nm"][0]
+    assert torque_noise == pytest.approx(0.3, rel=0.2)  # LabDrive's log noise, 0.3 N m
+    rows = [u for u in report["unexplained"] if u["channel"] == "torque" and u["joint"] == 1]
+    assert rows, report["unexplained"]
+    fast = rows[0]["fast_oscillation"]
+    assert fast["sensor_noise"] == pytest.approx(torque_noise)
+    assert fast["sample_to_sample_noise"] > 30 * torque_noise, fast
+    assert 40.0 < rows[0]["character"]["dominant_frequency_hz"] < 62.0  # below Nyquist, 124 Hz
+    assert "a fast oscillation" in (tmp_path / "diagnosis" / "report.md").read_text()
+
+
+def test_white_residuals_are_not_called_fast_oscillations():
+    """find_unexplained on written series: white noise of the sensor's sigma is at its
+    floor; a 50 Hz sinusoid of 100 sigma sampled at 248 Hz is unexplained and fast only
+    when the sensor's noise is known (without it the differences read as noise: the blind
+    spot the sensor noise closes)."""
+    from cornerlab.diagnosis.unexplained import find_unexplained
+
+    rng = np.random.default_rng(12_21)
+    n, period, sigma = 1200, 0.004032, 0.3
+    t = np.arange(n) * period
+    q = np.column_stack([0.3 * np.sin(2 * np.pi * 0.5 * t)] * 2)
+    base = {"channel": "torque", "joint": 1, "t": t, "q": q, "qd": np.gradient(q, axis=0),
+            "qdd": np.zeros_like(q), "tau": None, "nominal_rms": 1.0}
+    white = rng.normal(0.0, sigma, n)
+    rattle = white + 100 * sigma * np.sin(2 * np.pi * 50.0 * t)
+    found, tested = find_unexplained([{**base, "r": white, "sensor_noise": sigma},
+                                      {**base, "r": rattle, "nominal_rms": 30.0}])
+    assert found == [] and "fast_oscillation" not in tested[0]
+    assert tested[0]["ratio"] < 1.5 and tested[1]["ratio"] < 3.0  # both read as noise
+    found, _ = find_unexplained([{**base, "r": rattle, "nominal_rms": 30.0,
+                                  "sensor_noise": sigma}])
+    assert len(found) == 1 and "fast_oscillation" in found[0]
+    # RMS of the sinusoid over the sensor's sigma: 100 / sqrt(2), within 5 %.
+    assert found[0]["ratio"] == pytest.approx(100 / np.sqrt(2), rel=0.05)
