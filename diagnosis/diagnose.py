@@ -21,7 +21,9 @@ Fit, select and score use three disjoint sets of samples:
    them) first, then the drive law, then the dynamics around the kinematically
    corrected belief; every catalog entry's signature (diagnosis/catalog.py) competes;
    impossible values are rejected, equally good candidates reported as alias groups;
-4. verify by replay, write the extended model, score it;
+4. verify by replay; a gear gap that rattles (a limit cycle the replay reproduces in
+   amplitude, not in phase) is named from its fast band (diagnosis/rattle.py); write the
+   extended model, score it;
 5. what stays unexplained: every channel and joint not at its noise floor after the
    extension, with its character (diagnosis/unexplained.py).
 """
@@ -371,7 +373,7 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
     cross_run = len(runs) > 1
     if holdout_fraction is None:
         holdout_fraction = 0.0 if cross_run else HOLDOUT_FRACTION
-    steps = _steps(progress, 3 + (len(runs) if cross_run else 0))
+    steps = _steps(progress, 4 + (len(runs) if cross_run else 0))
     signals = [signals_from_run(r, belief, holdout_fraction=holdout_fraction,
                                 select_fraction=SELECT_FRACTION, name=str(d))
                for r, d in zip(runs, run_dirs, strict=True)]
@@ -399,6 +401,14 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
 
         extended, extended_res, linear_params, refinement = refine_in_diagnosis(
             core, runs, signals, belief, replay_all, progress=progress)
+    # A gap rattling in its gear (a limit cycle) is named from its fast band's amplitude
+    # (diagnosis/rattle.py): its phase is not predictable, so the sample-by-sample
+    # gains below are the model's without it.
+    from cornerlab.diagnosis.rattle import name_rattles, with_rattles
+
+    torque_noise = drive.torque_noise if drive is not None else None
+    rattles, rattle_rejected = name_rattles(runs, signals, extended, extended_res,
+                                            replay_all, torque_noise)
     steps.update(1)
 
     # The reported gain, on samples neither fitting nor selection touched.
@@ -444,11 +454,22 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
             "bic_drop": f.bic_drop, "selection_gain": f.holdout_gain,
             "text": entry(cand.effect).text,
         })
+    for r in rattles:
+        causes.append({
+            "effect": "backlash", "joint": r.joint, "channel": "rattle", "shows_in": "torque",
+            "parameters": {"backlash": r.width}, "parameters_linear": {"backlash": r.width},
+            "refined": False, "uncertainty": {"backlash": r.sigma}, "contribution": {},
+            "rattle": r.record, "bic_drop": None, "selection_gain": None,
+            "text": entry("backlash").text + ", rattling (a limit cycle of the loop)",
+        })
     aliases = [_alias(a) for a in core.aliases]
-    series = _unexplained_series(signals, extended_res, nominal_res,
-                                 torque_noise=drive.torque_noise if drive is not None else None)
+    series = _unexplained_series(signals, extended_res, nominal_res, torque_noise=torque_noise)
     series += _dynamics_series(signals, extended, belief, axis_config)
     found, tested = find_unexplained(series)
+    for u in found:
+        if u.get("fast_oscillation") and u["joint"] in {r.joint for r in rattles}:
+            u["fast_oscillation"]["named"] = f"backlash[{u['joint']}], rattling"
+    extended = with_rattles(extended, rattles)
     report = {
         "runs": [str(d) for d in run_dirs],
         "camera_clock_offset_s": {s.name: s.camera_clock_offset for s in signals},
@@ -466,7 +487,7 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
         "gain_per_left_out_run": gain_detail,
         "causes": causes,
         "aliases": aliases,
-        "rejected": core.rejected,
+        "rejected": core.rejected + rattle_rejected,
         "unexplained": [public(u) for u in found],
         "noise_tests": tested,
         "drive_settings": {**drive_report(drive, drive_note, axis_config, belief),
@@ -614,6 +635,10 @@ def report_markdown(report) -> str:
         params = ", ".join(f"{k} = {_num(v)} ± {_num(c['uncertainty'].get(k), '.2g')}"
                            for k, v in c["parameters"].items())
         contrib = ", ".join(f"{k} {_num(v, '.1%')}" for k, v in c["contribution"].items())
+        if c.get("rattle"):
+            lines.append(f"* **{c['effect']}**{joint} ({c['text']}): {params}. "
+                         + rattle_words(c["rattle"]))
+            continue
         lines.append(f"* **{c['effect']}**{joint} ({c['channel']} channel; {c['text']}): "
                      f"{params}. Its own contribution (left out in the replay): {contrib}.")
     lines += ["", "## Alias groups (equally good within noise)", ""]
@@ -684,8 +709,23 @@ def describe_unexplained(u) -> str:
         change = fast["sample_to_sample_noise"]
         words.append(f"a fast oscillation: it changes {_num(change, '.2g')} from sample to "
                      f"sample, {change / fast['sensor_noise']:.0f}x the sensor's noise (a "
-                     "limit cycle: a gear gap rattling, or a loop at its stability limit)")
+                     "limit cycle: a gear gap rattling, or a loop at its stability limit)"
+                     + (f"; its amplitude is the named {fast['named']}" if fast.get("named")
+                        else ""))
     return "; ".join(words)
+
+
+def rattle_words(r) -> str:
+    """A rattling gap's evidence in words (diagnosis/rattle.py's record)."""
+    score, freq, sigma = r["score_rms"], r["frequency_hz"], r["sigma"]
+    return (f"Named from its rattle, the torque residual above {r['cutoff_hz']:.3g} Hz: on the "
+            f"scored rows {_num(score['measured'], '.3g')} N m RMS measured, "
+            f"{_num(score['model'], '.3g')} N m in the replay (none without the gap), at "
+            f"{freq['measured']:.3g} Hz measured and {freq['model']:.3g} Hz replayed. Its "
+            "phase is not predictable: the gains above are the model's without it. Its σ: "
+            f"{_num(sigma['statistical'], '.2g')} rad from the blocks, "
+            f"{_num(sigma['gear_stiffness'], '.2g')} rad from the gear's stiffness, which the "
+            "run does not identify.")
 
 
 def _steps(enabled, total):

@@ -149,6 +149,18 @@ def character(r, t, q, qd, qdd, tau, joint, config: UnexplainedConfig):
     return out
 
 
+def fast_oscillation(r, sensor_noise, channel, config: UnexplainedConfig | None = None):
+    """(sample-to-sample noise, the sensor's noise) when residual r changes from sample to
+    sample `fast_factor` times more than its sensor's noise (sensor_noise; None: not
+    known), else None."""
+    config = config or UnexplainedConfig()
+    if sensor_noise is None or not np.isfinite(sensor_noise):
+        return None
+    floor = 0.5 * FLOOR[channel]
+    noise, sensor = max(noise_level(r), floor), max(float(sensor_noise), floor)
+    return (noise, sensor) if noise > config.fast_factor * sensor else None
+
+
 def find_unexplained(series, config: UnexplainedConfig | None = None):
     """series: [{channel, joint (1-based or None), axis, r, nominal_rms, t, q, qd, qdd,
     tau[, sensor_noise]}] (sensor_noise: the sensor's own noise sigma, where known).
@@ -165,13 +177,10 @@ def find_unexplained(series, config: UnexplainedConfig | None = None):
         rms = float(np.sqrt(np.mean(r ** 2)))
         # The noise floor: the white noise, or the channel's numerical floor when the
         # residual is almost noise-free (a quantized encoder's differences are mostly 0).
-        floor = 0.5 * FLOOR[s["channel"]]
-        noise = max(noise_level(r), floor)
-        sensor = s.get("sensor_noise")
-        fast = sensor is not None and np.isfinite(sensor) and \
-            noise > config.fast_factor * max(float(sensor), floor)
+        noise = max(noise_level(r), 0.5 * FLOOR[s["channel"]])
+        fast = fast_oscillation(r, s.get("sensor_noise"), s["channel"], config)
         if fast:
-            sample_to_sample, noise = noise, max(float(sensor), floor)
+            sample_to_sample, noise = fast
         ratio = rms / noise if noise > 0 else float("inf")
         share = rms / s["nominal_rms"] if s.get("nominal_rms") else 1.0
         row = {"channel": s["channel"], "joint": s["joint"], "rms": rms, "noise": noise,

@@ -12,7 +12,9 @@ only the run folder to `diagnose`:
     logged torque: nothing is named on joint 1, and `unexplained` holds joint 1's torque
     with a character periodic in joint 1's position;
   * a run whose logged gains make the loop unstable: the replay stops and the diagnosis
-    ends with an error naming the run, never a report of NaN.
+    ends with an error naming the run, never a report of NaN;
+  * a gap on axis 1 whose motor rattles (a limit cycle of a slower drive): the torque's
+    fast oscillation is no sensor noise, and the gap is named from its amplitude.
 """
 
 import json
@@ -282,17 +284,19 @@ def test_block_jackknife_stderr_against_closed_forms():
     assert np.all(block_jackknife_stderr(np.ones((len(short), 1)), np.sin(short), short) == 0)
 
 
-def test_a_rattling_gear_gap_is_unexplained_as_a_fast_oscillation(tmp_path):
-    """A 0.64 mrad gap on axis 1 (seed 4's sweep case 233, a circle): in the lab twin the
-    motor rattles in the gap at ~50 Hz, 32 N m in the torque log, whose own noise is
-    0.1 % of axis 1's torque limit (LabDrive: 0.3 N m). The sample-to-sample change of
-    that residual is no sensor noise: joint 1's torque is unexplained, its noise floor the
-    drive estimate's, with the character of a fast oscillation."""
+@pytest.mark.parametrize("seed, width", [(4_000_233, 6.37e-4), (4_000_299, 1.465e-3)])
+def test_a_rattling_gear_gap_is_named_from_its_rattle(tmp_path, seed, width):
+    """A gap on axis 1 (seed 4's sweep cases 233 and 299, circles, on drives drawn one
+    sample slower in both dead times): in the lab twin the motor rattles in the gap at
+    ~50 Hz, 32-74 N m in the torque log, whose own noise is 0.1 % of axis 1's torque limit
+    (LabDrive: 0.3 N m). That residual's sample-to-sample change is no sensor noise: it
+    is a fast oscillation, and the gap is named from its amplitude: the width within 2
+    sigma of the hidden one (the twin's gap gear is written through the robot file, at
+    5e5 N m/rad), the replayed rattle at the measured frequency and RMS."""
     from cornerlab.truths.library import Truth
     from cornerlab.truths.twin import make_truth_run
 
-    run = make_truth_run("circle", Truth("backlash", 1, 6.37e-4), tmp_path / "t",
-                         seed=4_000_233,
+    run = make_truth_run("circle", Truth("backlash", 1, width), tmp_path / "t", seed=seed,
                          experiment_config=ExperimentConfig(duration=3.0, circle_travel_time=4.0))
     report = diagnose([run], tmp_path / "diagnosis", progress=False)
     torque_noise = report["drive_settings"]["torque_noise_nm"][0]
@@ -302,8 +306,51 @@ def test_a_rattling_gear_gap_is_unexplained_as_a_fast_oscillation(tmp_path):
     fast = rows[0]["fast_oscillation"]
     assert fast["sensor_noise"] == pytest.approx(torque_noise)
     assert fast["sample_to_sample_noise"] > 30 * torque_noise, fast
-    assert 40.0 < rows[0]["character"]["dominant_frequency_hz"] < 62.0  # below Nyquist, 124 Hz
-    assert "a fast oscillation" in (tmp_path / "diagnosis" / "report.md").read_text()
+    assert fast["named"] == "backlash[1], rattling"
+    gaps = [c for c in report["causes"] if c["channel"] == "rattle"]
+    assert [(c["effect"], c["joint"]) for c in gaps] == [("backlash", 1)], report["causes"]
+    gap = gaps[0]
+    fitted, sigma = gap["parameters"]["backlash"], gap["uncertainty"]["backlash"]
+    assert abs(fitted - width) <= 2 * sigma, (fitted, sigma, width)
+    assert sigma < 0.35 * width  # an estimate, not a shrug
+    record = gap["rattle"]
+    assert 40.0 < record["frequency_hz"]["measured"] < 62.0  # below Nyquist, 124 Hz
+    assert record["frequency_hz"]["model"] == pytest.approx(record["frequency_hz"]["measured"],
+                                                            rel=0.05)
+    # On the rows neither fitting nor selection touched: the replayed rattle's RMS within
+    # 15 % of the measured one.
+    assert record["score_rms"]["model"] == pytest.approx(record["score_rms"]["measured"],
+                                                         rel=0.15)
+    from cornerlab.models.robot_params import load_robot
+
+    extended = load_robot(report["extended_model"])
+    assert [(t.joint, t.backlash) for t in extended.effects.transmissions] == [(1, fitted)]
+    text = (tmp_path / "diagnosis" / "report.md").read_text()
+    assert "Named from its rattle" in text and "a fast oscillation" in text
+
+
+def test_no_joint_rattles_in_white_residuals():
+    """rattling_joints on written residuals: white torque noise at the sensor's sigma on
+    every joint rattles nowhere; a 50 Hz sinusoid on joint 2 rattles there only; without
+    a known torque noise nothing is tried."""
+    from cornerlab.diagnosis.rattle import RattleConfig, rattling_joints
+    from cornerlab.diagnosis.replay import Residuals
+
+    rng = np.random.default_rng(12_22)
+    n, period, sigma = 1000, 0.004032, 0.3
+    t = np.arange(n) * period
+    torque = rng.normal(0.0, sigma, (n, 6))
+    res = Residuals(t=t, encoder=np.zeros((n, 6)), torque=torque, camera_t=None, camera=None,
+                    link=None, holdout=np.zeros(n, bool), camera_holdout=None)
+
+    class Sig:
+        q = np.zeros((n, 6))
+
+    noise = [sigma] * 6
+    assert rattling_joints([Sig], [res], noise, RattleConfig()) == []
+    res.torque[:, 1] += 20 * sigma * np.sin(2 * np.pi * 50.0 * t)
+    assert rattling_joints([Sig], [res], noise, RattleConfig()) == [2]
+    assert rattling_joints([Sig], [res], None, RattleConfig()) == []
 
 
 def test_white_residuals_are_not_called_fast_oscillations():
