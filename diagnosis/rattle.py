@@ -64,7 +64,10 @@ def high_pass(x, period, cutoff_hz):
 def band_rms(x, rows, noise=0.0, noise_share=0.0):
     """RMS of x on rows, less a white noise of sigma `noise` of which `noise_share` of the
     power passes the filter (in quadrature)."""
-    power = float(np.mean(np.asarray(x)[rows] ** 2)) - noise_share * noise ** 2
+    x = np.asarray(x)[rows]
+    if x.size == 0:
+        return 0.0
+    power = float(np.mean(x ** 2)) - noise_share * noise ** 2
     return float(np.sqrt(max(power, 0.0)))
 
 
@@ -112,25 +115,21 @@ class _Rattles:
     """Measured and replayed fast bands of one joint's torque over the runs."""
 
     def __init__(self, signals, residuals, joint, torque_noise, config):
-        self.signals, self.joint, self.config = signals, joint, config
+        from cornerlab.diagnosis.verification import rows_of
+
+        self.joint, self.config = joint, config
         self.period = signals[0].period
         self.noise = float(torque_noise[joint - 1])
         # White noise's share of power above the cutoff (up to Nyquist).
         self.noise_share = max(0.0, 1.0 - 2.0 * config.cutoff_hz * self.period)
         self.measured = [high_pass(r.torque[:, joint - 1], self.period, config.cutoff_hz)
                          for r in residuals]
-        self.rows = {which: [self._rows(s, len(r.t), which) for s, r in
+        self.rows = {which: [rows_of(s, r, which)[0] for s, r in
                              zip(signals, residuals, strict=True)]
                      for which in ("fit", "select", "score")}
 
-    @staticmethod
-    def _rows(sig, k, which):
-        fit = sig.fit[:k]
-        select = sig.select[:k] if sig.select is not None else np.zeros(k, bool)
-        return {"fit": fit & ~select, "select": select, "score": ~(fit | select)}[which]
-
     def measured_rms(self, which):
-        return self._pooled(self.measured, which, noise=True)
+        return self.pooled_rms(self.measured, which, noise=True)
 
     def model_band(self, replay_residuals, base_residuals):
         j = self.joint - 1
@@ -138,15 +137,10 @@ class _Rattles:
         return [high_pass(b.torque[:, j] - r.torque[:, j], self.period, self.config.cutoff_hz)
                 for r, b in zip(replay_residuals, base_residuals, strict=True)]
 
-    def _pooled(self, bands, which, noise=False):
-        num = sum(float(np.sum(x[m] ** 2)) for x, m in zip(bands, self.rows[which],
-                                                              strict=True))
-        count = sum(int(m.sum()) for m in self.rows[which])
-        power = num / max(count, 1) - (self.noise_share * self.noise ** 2 if noise else 0.0)
-        return float(np.sqrt(max(power, 0.0)))
-
-    def model_rms(self, bands, which):
-        return self._pooled(bands, which)
+    def pooled_rms(self, bands, which, noise=False):
+        """The bands' RMS over the runs' `which` rows (less the sensor's noise: `noise`)."""
+        return band_rms(np.concatenate(bands), np.concatenate(self.rows[which]),
+                        self.noise if noise else 0.0, self.noise_share)
 
     def block_ratios(self, bands, which, block_rows):
         ratios = []
@@ -244,7 +238,7 @@ def name_rattles(runs, signals, model, residuals, replay_all, torque_noise,
             except (ReplayStopped, ValueError):
                 return None
             bands = band.model_band(res, residuals)
-            return bands, band.model_rms(bands, "fit")
+            return bands, band.pooled_rms(bands, "fit")
 
         # The motor swings across the gap: its encoder's fast band, peak to peak ~ twice
         # its RMS, is the first guess.
@@ -259,14 +253,14 @@ def name_rattles(runs, signals, model, residuals, replay_all, torque_noise,
             continue
         width, bands, slope, replays = fit
         measured_f, model_f = band.frequency(band.measured), band.frequency(bands)
-        select_measured, select_model = band.measured_rms("select"), band.model_rms(bands,
+        select_measured, select_model = band.measured_rms("select"), band.pooled_rms(bands,
                                                                                    "select")
         ratio = select_model / select_measured if select_measured > 0 else np.inf
         record = {
-            "fit_rms": {"measured": target, "model": band.model_rms(bands, "fit")},
+            "fit_rms": {"measured": target, "model": band.pooled_rms(bands, "fit")},
             "select_rms": {"measured": select_measured, "model": select_model},
             "score_rms": {"measured": band.measured_rms("score"),
-                          "model": band.model_rms(bands, "score"), "nominal": 0.0},
+                          "model": band.pooled_rms(bands, "score"), "nominal": 0.0},
             "frequency_hz": {"measured": measured_f, "model": model_f},
             "cutoff_hz": config.cutoff_hz, "replays": replays,
         }
