@@ -23,6 +23,8 @@ import os
 import time
 from pathlib import Path
 
+from run_benchmarks import machine_yardstick  # the script's own folder is on sys.path
+
 
 def _timed_sweep(config, out, workers, resume):
     from cornerlab.sweeps.detection import run_detection_sweep
@@ -31,22 +33,6 @@ def _timed_sweep(config, out, workers, resume):
     t0 = time.perf_counter()
     summary = run_detection_sweep(config, out, workers=workers, resume=resume)
     return summary, time.perf_counter() - t0, load
-
-
-def machine_yardstick(repeat=3, duration=10.0):
-    """CPU seconds of the bare IRB 1600 plant stepping `duration` s (best of `repeat`)."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from run_benchmarks import _bare_plant_seconds
-
-    from cornerlab.diagrams.experiment import load_models
-    from cornerlab.diagrams.square import SquareStudyConfig
-
-    config = SquareStudyConfig()
-    robot, _ = load_models(config)
-    return min(_bare_plant_seconds(robot, config.station.plant_time_step, duration)[1]
-               for _ in range(repeat))
 
 
 def main(argv=None):

@@ -40,6 +40,19 @@ class Clock:
         self.cpu = time.process_time() - self._cpu
 
 
+def machine_yardstick(repeat=3, duration=10.0):
+    """CPU seconds of the bare IRB 1600 plant stepping `duration` s (best of `repeat`): the
+    machine's speed, on code no sweep or study changes, so that wall times measured in the
+    machine's slow and fast hours can be compared."""
+    from cornerlab.diagrams.experiment import load_models
+    from cornerlab.diagrams.square import SquareStudyConfig
+
+    config = SquareStudyConfig()
+    robot, _ = load_models(config)
+    return min(_bare_plant_seconds(robot, config.station.plant_time_step, duration)[1]
+               for _ in range(repeat))
+
+
 def _bare_plant_seconds(params, time_step, duration):
     """(wall, cpu) seconds of the bare plant simulating `duration` s (plant alone)."""
     from pydrake.multibody.plant import MultibodyPlant

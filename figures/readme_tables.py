@@ -306,6 +306,10 @@ def _study_wall_time(r: dict) -> str:
              _minutes(r.get("cpu_seconds")) if r["complete"] else "– (run incomplete)"],
             [f"the same over {r['cores']} cores: the least wall time this work can take",
              _minutes(r.get("cpu_bound_seconds")) if r["complete"] else "– (run incomplete)"]]
+    stick = r.get("bare_plant_10s_cpu_seconds")
+    if stick:
+        rows.append(["the machine's speed: the bare plant stepping 10 s, CPU, best of 3 "
+                     "(before / after)", f"{stick['before']:.2f} s / {stick['after']:.2f} s"])
     rows += [[f"part `{name}`" + (" (failed)" if name in r["failed"] else ""), _minutes(sec)]
              for name, sec in parts]
     return _table(["study wall time", "value"], rows)

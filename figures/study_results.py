@@ -43,6 +43,8 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
     the clone's summary.json, and the CPU seconds of make study's processes, setup
     included: divided by the cores, the least wall time that work can take on this
     machine. A run past the limit is recorded as incomplete with the parts it finished.
+    The machine's speed is recorded before and after (benchmarks/run_benchmarks.py's
+    yardstick, the bare plant stepping 10 s): two runs' times compare only at one speed.
     """
     import os
     import resource
@@ -63,6 +65,7 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
             loads.append(os.getloadavg()[0])
             stop.wait(sample_seconds)
 
+    yardstick = {"before": _machine_yardstick(source)}
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
     t0 = time.perf_counter()
@@ -94,6 +97,7 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         job.wait()
     stop.set()
     sampler.join()
+    yardstick["after"] = _machine_yardstick(source)
     parts = summary.get("wall_seconds", {})
     setup = (clone / ".venv" / ".installed").stat().st_mtime if (
         clone / ".venv" / ".installed").is_file() else None
@@ -115,11 +119,23 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         "cpu_seconds_rule": "user + system time of make study and the processes it waited "
                             "for, setup included (resource.RUSAGE_CHILDREN)",
         "cpu_bound_seconds": round(cpu / cores, 1) if complete else None,
+        "bare_plant_10s_cpu_seconds": yardstick,
     }
     write_results("study_wall_time", results,
                   command=f"python -m cornerlab.figures.study_results --clone {clone} "
                           f"--timeout {timeout:g}")
     return results
+
+
+def _machine_yardstick(source: Path) -> float:
+    """The bare plant's CPU seconds for 10 s, best of 3 (in this process: RUSAGE_CHILDREN
+    does not count it)."""
+    import sys
+
+    sys.path.insert(0, str(Path(source) / "benchmarks"))
+    from run_benchmarks import machine_yardstick
+
+    return round(machine_yardstick(), 3)
 
 
 if __name__ == "__main__":
