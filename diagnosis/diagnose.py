@@ -373,7 +373,7 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
     cross_run = len(runs) > 1
     if holdout_fraction is None:
         holdout_fraction = 0.0 if cross_run else HOLDOUT_FRACTION
-    steps = _steps(progress, 4 + (len(runs) if cross_run else 0))
+    steps = _steps(progress, 3 + (len(runs) if cross_run else 0))
     signals = [signals_from_run(r, belief, holdout_fraction=holdout_fraction,
                                 select_fraction=SELECT_FRACTION, name=str(d))
                for r, d in zip(runs, run_dirs, strict=True)]
