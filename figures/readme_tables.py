@@ -289,7 +289,8 @@ def _compare_gain(r: dict) -> str:
 def _minutes(seconds) -> str:
     if _missing(seconds):
         return "–"
-    return f"{int(seconds // 60)} min {seconds % 60:.0f} s"
+    whole = round(seconds)  # rounded before splitting: 479.7 s is 8 min 0 s, not 7 min 60 s
+    return f"{whole // 60} min {whole % 60} s"
 
 
 def _study_wall_time(r: dict) -> str:

@@ -85,3 +85,13 @@ def test_every_renderer_names_a_study_part_or_a_command(name):
     else:  # a benchmark's or a measurement command's file, which records that command
         doc = read_results(base)
         assert doc["command"].strip() and doc["date"], doc
+
+
+def test_minutes_round_before_splitting():
+    """479.7 s is 8 min 0 s (the 2026-12-21 study table read "7 min 60 s")."""
+    from cornerlab.figures.readme_tables import _minutes
+
+    assert _minutes(479.7) == "8 min 0 s"
+    assert _minutes(665.6) == "11 min 6 s"
+    assert _minutes(59.4) == "0 min 59 s"
+    assert _minutes(None) == "–"
