@@ -71,12 +71,6 @@ def band_rms(x, rows, noise=0.0, noise_share=0.0):
     return float(np.sqrt(max(power, 0.0)))
 
 
-def dominant_frequency(x, period):
-    spectrum = np.abs(np.fft.rfft(np.asarray(x) * np.hanning(len(x))))
-    f = np.fft.rfftfreq(len(x), period)
-    return float(f[1 + int(np.argmax(spectrum[1:]))])
-
-
 def _blocks(rows, block_rows):
     """Row masks of the contiguous stretches of `rows`, cut into blocks of block_rows."""
     idx = np.flatnonzero(rows)
@@ -152,7 +146,9 @@ class _Rattles:
         return np.asarray(ratios)
 
     def frequency(self, bands):
-        return dominant_frequency(np.concatenate(bands), self.period)
+        from cornerlab.diagnosis.unexplained import spectral_peak
+
+        return spectral_peak(np.concatenate(bands), self.period)[0]
 
 
 def _with_gap(model, joint, width, stiffness=None):

@@ -101,6 +101,16 @@ def best_sinusoid(x, r, min_cycles=2.0, n_freq=600, subsets=()):
     return 2 * np.pi / omega, _sinusoid_r2(x, r, omega, subsets)
 
 
+def spectral_peak(x, dt):
+    """(frequency, share of the power) of the strongest non-zero frequency of x sampled
+    every dt (Hann window), or None for fewer than 3 frequencies."""
+    spec = np.abs(np.fft.rfft(np.asarray(x, float) * np.hanning(len(x)))) ** 2
+    if len(spec) <= 2:
+        return None
+    k = 1 + int(np.argmax(spec[1:]))
+    return float(np.fft.rfftfreq(len(x), dt)[k]), float(spec[k] / spec[1:].sum())
+
+
 def character(r, t, q, qd, qdd, tau, joint, config: UnexplainedConfig):
     """The character of a residual r sampled at t (q, qd, qdd, tau at the same times;
     joint: its 0-based joint, or None for a camera axis)."""
@@ -124,12 +134,9 @@ def character(r, t, q, qd, qdd, tau, joint, config: UnexplainedConfig):
     out["gear_torque"] = _corr(r, tau[:, own]) if tau is not None else None
     out["time"] = _corr(r, t)
     rc = r - np.polyval(np.polyfit(t, r, 1), t)
-    spec = np.abs(np.fft.rfft(rc * np.hanning(len(rc)))) ** 2
-    f = np.fft.rfftfreq(len(rc), float(np.median(np.diff(t))))
-    if len(spec) > 2:
-        k = 1 + int(np.argmax(spec[1:]))
-        out["dominant_frequency_hz"] = float(f[k])
-        out["dominant_frequency_power_share"] = float(spec[k] / spec[1:].sum())
+    peak = spectral_peak(rc, float(np.median(np.diff(t))))
+    if peak is not None:
+        out["dominant_frequency_hz"], out["dominant_frequency_power_share"] = peak
     # Periodic in a joint's position (cogging, an eccentric encoder) or in time?
     _, r2_time = best_sinusoid(t, r, config.min_cycles)
     best = None
