@@ -185,7 +185,7 @@ def _fit_width(bands_of, target, start, config):
     `target`. bands_of(width) -> (bands, fit RMS) or None (the replay stopped). Returns
     (width, bands, log slope, replays) or None."""
     points, width, slope = [], start, 1.0
-    for _ in range(config.max_replays):
+    for replays in range(1, config.max_replays + 1):
         out = bands_of(width)
         if out is None:
             return None
@@ -193,11 +193,11 @@ def _fit_width(bands_of, target, start, config):
         if rms <= 0:
             width *= 2.0  # no rattle at this width: a wider gap
         else:
-            points.append((np.log(width), np.log(rms), bands))
+            points.append((np.log(width), np.log(rms)))
             if abs(rms / target - 1.0) <= config.converged:
-                return width, bands, slope, len(points)
+                return width, bands, slope, replays
             if len(points) >= 2:
-                (x0, y0, _), (x1, y1, _) = points[-2], points[-1]
+                (x0, y0), (x1, y1) = points[-2], points[-1]
                 if x1 != x0 and (y1 - y0) / (x1 - x0) > 0.1:
                     slope = (y1 - y0) / (x1 - x0)
             width = float(np.exp(np.log(width) + (np.log(target) - np.log(rms)) / slope))
@@ -213,6 +213,7 @@ def name_rattles(runs, signals, model, residuals, replay_all, torque_noise,
     (the drive estimate's; None: nothing is tried)."""
     from cornerlab.diagnosis.diagnose import ReplayStopped
     from cornerlab.diagnosis.drive_settings import drive_settings
+    from cornerlab.diagnosis.replay import PLANT_STEPS_PER_PERIOD
     from cornerlab.diagnosis.signals import SPLIT_BLOCK_SECONDS
 
     config = config or RattleConfig()
@@ -222,7 +223,7 @@ def name_rattles(runs, signals, model, residuals, replay_all, torque_noise,
     rattles, rejected = [], []
     if not joints:
         return rattles, rejected
-    time_step = drive_settings(runs[0]).controller_period / 4  # the replay's plant step
+    time_step = drive_settings(runs[0]).controller_period / PLANT_STEPS_PER_PERIOD
     block_rows = max(1, round(SPLIT_BLOCK_SECONDS / signals[0].period))
     for j in joints:
         band = _Rattles(signals, residuals, j, torque_noise, config)

@@ -11,6 +11,8 @@ import dataclasses as dc
 import numpy as np
 
 CHANNELS = ("encoder", "torque", "camera", "link")
+# The replay's plant steps per controller period (1.008 ms on the IRB 1600's 4.032 ms).
+PLANT_STEPS_PER_PERIOD = 4
 
 
 @dc.dataclass
@@ -54,7 +56,7 @@ def build_replay(run, model, *, station_config=None) -> ReplayDiagram:
     config.camera.occlusion_probability = 0.0
     config.axis = settings.axis
     period = settings.controller_period
-    config.plant_time_step = period / 4
+    config.plant_time_step = period / PLANT_STEPS_PER_PERIOD
     # The replayed camera samples with the axis computer (then interpolated to the run's
     # camera times): noise-free, it is just the model's tool point. A run without a
     # camera (an imported KR300 recording) needs no tool point: one sample per replay.
