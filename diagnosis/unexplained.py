@@ -79,24 +79,34 @@ def _sinusoid_r2(x, r, omega, subsets=()):
     return min([r2(np.ones(len(r), bool))] + [r2(m) for m in subsets])
 
 
+# Rows a periodogram sees at most: Lomb-Scargle costs rows x frequencies (0.4 s for one
+# series of a 10 s KUKA log at 0.8 ms, seven series per unexplained residual), and a
+# longer series is seen on every k-th row (in time), its frequency range that of the
+# rows seen. The sweep's and the square's logs are shorter: searched on every row.
+PERIODOGRAM_ROWS = 3000
+
+
 def best_sinusoid(x, r, min_cycles=2.0, n_freq=600, subsets=()):
     """(period, R^2) of the best single sinusoid of r in the variable x (x need not be
     sorted: a joint's position during a motion), at least min_cycles periods in x's range.
-    subsets: row masks on each of which the same sinusoid must hold (R^2 is the least)."""
+    subsets: row masks on each of which the same sinusoid must hold (R^2 is the least,
+    over every row of each)."""
     from scipy.signal import lombscargle
 
     span = float(np.ptp(x))
     if span <= 0 or len(x) < 20:
         return None, 0.0
-    steps = np.abs(np.diff(np.sort(x)))
-    step = np.median(steps[steps > 0]) if np.any(steps > 0) else span / len(x)
+    rc = r - r.mean()
+    stride = -(-len(x) // PERIODOGRAM_ROWS)
+    seen_x, seen_r = x[::stride], rc[::stride]
+    steps = np.abs(np.diff(np.sort(seen_x)))
+    step = np.median(steps[steps > 0]) if np.any(steps > 0) else span / len(seen_x)
     lo = 2 * np.pi * min_cycles / span
-    hi = min(2 * np.pi / (4 * step), 2 * np.pi * len(x) / (4 * span))
+    hi = min(2 * np.pi / (4 * step), 2 * np.pi * len(seen_x) / (4 * span))
     if hi <= lo:
         return None, 0.0
     omegas = np.geomspace(lo, hi, n_freq)
-    rc = r - r.mean()
-    power = lombscargle(x, rc, omegas)
+    power = lombscargle(seen_x, seen_r, omegas)
     omega = float(omegas[int(np.argmax(power))])
     return 2 * np.pi / omega, _sinusoid_r2(x, r, omega, subsets)
 
