@@ -59,6 +59,12 @@ class SelectionConfig:
     bound_sigmas: float = 2.0
     # Candidate keys not tried (those the replay rejected in an earlier round).
     exclude: frozenset = frozenset()
+    # A catalog effect is a constant of the robot: fitted on the earlier and on the later
+    # half of the fitting rows it must leave the same footprint. One whose footprint
+    # changes between the halves by more than `constant_change` of its size, and by more
+    # than `constant_sigmas` standard errors, is not named (`constant_over_run`).
+    constant_change: float = 0.5
+    constant_sigmas: float = 4.0
 
 
 @dc.dataclass
@@ -299,6 +305,15 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
                 set_aside.append(cand)
                 continue
             break
+        if cand.effect != "delay":
+            halves = constant_over_run(nuisance + [c.X for c in accepted], cand.X,
+                                       r_base if delay_choice is None
+                                       else r_base - delay_choice.X[:, 0], fit,
+                                       channel.columns)
+            if halves is not None and not halves["constant"](config):
+                rejected[cand.key] = {"candidate": cand, "reason": _drift_words(halves)}
+                taken.add(cand.key)
+                continue
         if cand.effect == "delay":
             delay_choice = cand
         else:
@@ -342,6 +357,57 @@ def _pair(evaluate, accepted, delay_choice, cand, candidates, taken, current_bic
     if drop < 2 * config.min_bic_drop or gain < config.min_holdout_gain:
         return None
     return [cand, other], float(drop), float(gain), bic, res
+
+
+def constant_over_run(others, X, r, fit, columns_per_sample):
+    """The size of a candidate's footprint on the earlier and on the later half of the
+    fitting rows in time. The candidate (columns X, fitted with the `others` columns on
+    every fitting row) leaves the footprint u = X p; u's scale is fitted again, with the
+    others, on each half. Returns None where a half cannot determine it, else
+    {"early", "late": the two scales (1: the whole-run size); "change": |early - late| /
+    their mean; "sigmas": |early - late| in standard errors (serial correlation counted);
+    "constant": config -> bool}.
+
+    A constant effect is as large in both halves within noise; a drift that a constant
+    form absorbs (a torque sensor's offset warming up, fitted as a friction or a static
+    torque) is smaller in one half than in the other."""
+    rows = np.flatnonzero(fit)
+    sample = rows // columns_per_sample
+    if len(np.unique(sample)) < 2 * JACKKNIFE_MIN_BLOCK_SAMPLES:
+        return None
+    full = np.hstack(list(others) + [X])[rows]
+    p, _, rank, _ = np.linalg.lstsq(full, r[rows], rcond=None)
+    if rank < full.shape[1]:
+        return None
+    footprint = X[rows] @ p[-X.shape[1]:]
+    design = np.column_stack([full[:, :full.shape[1] - X.shape[1]], footprint])
+    cut = sample[len(sample) // 2]
+    scales = []
+    for part in (sample < cut, sample >= cut):
+        A, b = design[part], r[rows][part]
+        q, _, rank, _ = np.linalg.lstsq(A, b, rcond=None)
+        if A.shape[0] <= A.shape[1] or rank < A.shape[1]:
+            return None
+        e = b - A @ q
+        ols = np.sqrt(max(float(np.linalg.pinv(A.T @ A)[-1, -1]), 0.0)
+                      * float(e @ e) / (A.shape[0] - A.shape[1]))
+        se = serial_stderr(A, e, sample[part], np.full(A.shape[1], ols))[-1]
+        scales.append((float(q[-1]), float(se)))
+    (early, se_early), (late, se_late) = scales
+    mean = 0.5 * abs(early + late)
+    change = abs(early - late) / mean if mean > 0 else np.inf
+    spread = np.hypot(se_early, se_late)
+    sigmas = abs(early - late) / spread if spread > 0 else np.inf
+    return {"early": early, "late": late, "change": change, "sigmas": sigmas,
+            "constant": lambda config: not (change > config.constant_change
+                                            and sigmas > config.constant_sigmas)}
+
+
+def _drift_words(halves):
+    return (f"rejected: not constant over the run: its footprint is {halves['early']:.2f} "
+            f"then {halves['late']:.2f} of its whole-run size on the earlier and the later "
+            f"half of the fitting rows ({halves['change']:.0%} apart, "
+            f"{halves['sigmas']:.1f} standard errors)")
 
 
 def explained_share(before, after):

@@ -377,3 +377,85 @@ def test_white_residuals_are_not_called_fast_oscillations():
     assert len(found) == 1 and "fast_oscillation" in found[0]
     # RMS of the sinusoid over the sensor's sigma: 100 / sqrt(2), within 5 %.
     assert found[0]["ratio"] == pytest.approx(100 / np.sqrt(2), rel=0.05)
+
+
+def test_a_long_series_periodogram_finds_the_period_every_row_finds():
+    """best_sinusoid on a written 10 s series at the KUKA log's 0.8 ms (12 500 rows, over
+    PERIODOGRAM_ROWS: its periodogram sees every 5th row): a ripple of 0.05 rad period in
+    a joint's position sweeping 0.6 rad out and back, under noise of its amplitude, is
+    found at the period and R^2 of a search over every row (PERIODOGRAM_ROWS raised), and
+    the period is the written one within the grid's 1 % spacing."""
+    import cornerlab.diagnosis.unexplained as unexplained
+
+    rng = np.random.default_rng(12_22)
+    t = np.arange(12_500) * 0.0008
+    q = 0.3 * np.sin(2 * np.pi * 0.2 * t)
+    r = np.sin(2 * np.pi * q / 0.05) + rng.normal(0.0, 1.0, len(t))
+    period, r2 = unexplained.best_sinusoid(q, r)
+    rows = unexplained.PERIODOGRAM_ROWS
+    try:
+        unexplained.PERIODOGRAM_ROWS = len(t)
+        period_all, r2_all = unexplained.best_sinusoid(q, r)
+    finally:
+        unexplained.PERIODOGRAM_ROWS = rows
+    assert period == pytest.approx(0.05, rel=0.01)
+    assert period == pytest.approx(period_all, rel=0.01)
+    # R^2 of a unit sinusoid (variance 1/2) under unit noise: 1/3 (the grid's nearest
+    # period a little less).
+    assert r2 == pytest.approx(r2_all, abs=1e-3) and r2 == pytest.approx(1 / 3, abs=0.04)
+
+
+def test_an_effect_that_grows_over_the_run_is_not_constant():
+    """constant_over_run on written whitened rows (unit noise, 4000 samples, one row
+    each): a footprint X of constant size passes; the same footprint growing linearly
+    in time, r = X t / T, is 1/2 then 3/2 of its whole-run size on the two halves
+    (closed form for |X| = 1: the half-means of t / T over the mean), 100 % apart, and is
+    not constant; a nuisance column (an offset) fitted beside it changes neither."""
+    from cornerlab.diagnosis.selection import SelectionConfig, constant_over_run
+
+    rng = np.random.default_rng(12_23)
+    n = 4000
+    t = np.arange(n) / n
+    X = np.sign(np.sin(2 * np.pi * 7.3 * t))[:, None]  # a friction-like sign footprint
+    offset = np.ones((n, 1))
+    fit = np.ones(n, bool)
+    noise = rng.normal(0.0, 1.0, n)
+    config = SelectionConfig()
+    steady = constant_over_run([offset], X, 0.5 + 3.0 * X[:, 0] + noise, fit, 1)
+    assert steady["constant"](config)
+    assert steady["early"] == pytest.approx(1.0, abs=0.03)
+    assert steady["late"] == pytest.approx(1.0, abs=0.03)
+    growing = constant_over_run([offset], X, 0.5 + 6.0 * t * X[:, 0] + noise, fit, 1)
+    assert not growing["constant"](config)
+    assert growing["early"] == pytest.approx(0.5, abs=0.03)
+    assert growing["late"] == pytest.approx(1.5, abs=0.03)
+    assert growing["change"] == pytest.approx(1.0, abs=0.05) and growing["sigmas"] > 20
+    # Too few samples for two halves: no verdict.
+    assert constant_over_run([offset], X[:30], noise[:30], fit[:30], 1) is None
+
+
+def test_a_drifting_torque_offset_is_not_named_a_constant_effect(tmp_path):
+    """Seed 4's sweep case 169, made again by the lab twin: a current sensor's offset on
+    axis 1 warming up, tau = A (1 - exp(-t / T)) (truths/torques.py, not a catalog form),
+    on a sine. A static torque (A sin q + B cos q) fits its mean, but on the earlier and
+    the later half of the fitting rows it has another size: it is rejected as not
+    constant over the run, nothing is named on axis 1, and axis 1's residual is left
+    unexplained."""
+    from cornerlab.sweeps.detection import DetectionSweepConfig, draw_case
+    from cornerlab.truths.library import Truth
+    from cornerlab.truths.twin import make_truth_run
+
+    config = DetectionSweepConfig(seed=4)
+    case = draw_case(config, 169)
+    truth = Truth.from_json(case["truth"])
+    assert (truth.name, truth.joint, case["experiment"]) == ("drifting_torque_offset", 1, "sine")
+    run = make_truth_run(case["experiment"], truth, tmp_path / "t", seed=case["seed"],
+                         experiment_config=ExperimentConfig(
+                             duration=config.duration,
+                             circle_travel_time=config.circle_travel_time))
+    report = diagnose([run], tmp_path / "diagnosis", progress=False, plots=False)
+    assert not [c for c in report["causes"] if c["joint"] == 1], report["causes"]
+    drifting = [r for r in report["rejected"] if r["joint"] == 1
+                and "not constant over the run" in r["reason"]]
+    assert drifting, report["rejected"]
+    assert any(u["joint"] == 1 for u in report["unexplained"]), report["unexplained"]
