@@ -13,6 +13,11 @@ import numpy as np
 CHANNELS = ("encoder", "torque", "camera", "link")
 # The replay's plant steps per controller period (1.008 ms on the IRB 1600's 4.032 ms).
 PLANT_STEPS_PER_PERIOD = 4
+# A replay's safety monitor is a runaway guard (unstable logged gains, an extended model
+# that diverges), not ExtCtrl's: checked every 8th controller sample it stops a runaway
+# within 32 ms on the IRB 1600, and a replay that completes is the same to the bit (the
+# monitor only reads). Its check and event cost about as much as the axis computer's.
+SAFETY_CHECK_EVERY = 8
 
 
 @dc.dataclass
@@ -78,7 +83,7 @@ def build_replay(run, model, *, station_config=None) -> ReplayDiagram:
     # Gains scheduled while running (an orbital-controller run) are played too.
     experiment = build_experiment(
         model, player(period, q_ref, qd_ref, tau_ff, gains=scheduled, name="replay"), config,
-        name="replay")
+        name="replay", safety_check_every=SAFETY_CHECK_EVERY)
     # The log's record of the last sample is published one controller period after it
     # (diagrams/simulate._sampled_log), at `duration` itself; rounding in the run's times
     # put that publish past the end in a quarter of a sweep's runs, which were replayed a

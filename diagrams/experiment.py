@@ -91,12 +91,15 @@ def friction_compensator(friction_map, axis_period, n, c=None, name="friction_co
 
 def build_experiment(robot_params, reference_source, config: StationConfig | None = None, *,
                      feedforward=(), reference_log_ports=(), name="experiment",
-                     encoder_chain=None, actuation_chain=None) -> Experiment:
+                     encoder_chain=None, actuation_chain=None,
+                     safety_check_every=1) -> Experiment:
     """The station of `robot_params` driven by `reference_source` (a System with outputs
     q_ref, qd_ref, tau_ff and optionally kp, kv, ki), plus the `feedforward` systems and
     the loggers (module docstring). `reference_log_ports`: reference outputs logged
     together (e.g. the orbital controller's phase and scheduled gains). encoder_chain,
-    actuation_chain: the robot's sensor and actuator truths (station.build_station)."""
+    actuation_chain: the robot's sensor and actuator truths (station.build_station).
+    safety_check_every: the safety monitor checks every this many axis samples (1: ExtCtrl's
+    guard at every sample; a replay's runaway guard needs fewer)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Adder, LogVectorOutput, Multiplexer
 
@@ -165,7 +168,7 @@ def build_experiment(robot_params, reference_source, config: StationConfig | Non
             builder.Connect(source.GetOutputPort(p), stack.get_input_port(i))
         reference_logger = LogVectorOutput(stack.get_output_port(), builder, T)
         reference_logger.set_name(f"{source.get_name()}_log")
-    safety_monitor = add_safety_monitor(builder, station, st)
+    safety_monitor = add_safety_monitor(builder, station, st, safety_check_every)
     diagram = builder.Build()
     diagram.set_name(name)
     loggers = Loggers(axis=axis_logger, camera=camera_logger, true_state=state_logger,

@@ -146,12 +146,15 @@ class SafetyMonitor(LeafSystem):
 _all = np.logical_and.reduce  # ndarray.all without its Python wrapper
 
 
-def add_safety_monitor(builder, station, station_system):
+def add_safety_monitor(builder, station, station_system, check_every=1):
     """Add the experiment's SafetyMonitor to `builder`, reading `station_system`'s
-    robot_state and axis_log outputs, at the axis computer's sample period."""
+    robot_state and axis_log outputs, every `check_every` axis-computer samples."""
+    if not (isinstance(check_every, int) and check_every >= 1):
+        raise ValueError(f"safety check_every must be a whole number of samples >= 1, "
+                         f"got {check_every!r}")
     joints = station.robot.params.joints
     monitor = builder.AddNamedSystem("safety_monitor", SafetyMonitor(
-        [j.position_limits for j in joints], station.axis_config.period))
+        [j.position_limits for j in joints], check_every * station.axis_config.period))
     builder.Connect(station_system.GetOutputPort("robot_state"), monitor.robot_state)
     builder.Connect(station_system.GetOutputPort("axis_log"), monitor.axis_log)
     return monitor

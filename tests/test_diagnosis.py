@@ -297,3 +297,33 @@ def test_detection_rate_over_many_seeds(tmp_path):
     rate = hits / total
     print(f"detection rate {rate:.0%} over {total} seeds; misses: {failures}")
     assert rate >= 0.8
+
+
+def test_replay_guard_every_8th_sample_changes_nothing_but_when_it_stops(tmp_path,
+                                                                          monkeypatch):
+    """The replay's safety monitor checks every SAFETY_CHECK_EVERY samples: a replay that
+    completes (a payload the belief lacks) is the same to the bit as with a check at
+    every sample; a runaway (ten times Table 2.1's kp with kv / 100) stops, at most
+    SAFETY_CHECK_EVERY - 1 samples after the every-sample guard stopped it."""
+    import dataclasses as dc
+
+    import cornerlab.diagnosis.replay as replay_module
+    from cornerlab.models.robot_params import default_robot
+    from cornerlab.runs.run_format import read_run
+
+    every = replay_module.SAFETY_CHECK_EVERY
+    assert every == 8
+    run = read_run(make_lab_data("sine", [draw_effect("payload", np.random.default_rng(2))],
+                                 tmp_path / "lab", seed=3, experiment_config=SHORT))
+    unstable = dc.replace(run, meta=dc.replace(run.meta, gains={
+        "kp": [10 * k for k in run.meta.gains["kp"]],
+        "kv": [k / 100 for k in run.meta.gains["kv"]],
+        "ki": list(run.meta.gains["ki"])}))
+    sparse = [replay_module.replay_run(r, default_robot()) for r in (run, unstable)]
+    monkeypatch.setattr(replay_module, "SAFETY_CHECK_EVERY", 1)
+    dense = [replay_module.replay_run(r, default_robot()) for r in (run, unstable)]
+    assert sparse[0].complete and dense[0].complete
+    for field in ("t", "q", "tau", "camera_t", "camera_xyz", "q_link"):
+        np.testing.assert_array_equal(getattr(sparse[0], field), getattr(dense[0], field))
+    assert not sparse[1].complete and not dense[1].complete
+    assert 0 <= len(sparse[1].t) - len(dense[1].t) <= every - 1
