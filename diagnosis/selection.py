@@ -205,11 +205,15 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
                        for x in nuisance]
     k_nuisance = sum(x.shape[1] for x in nuisance)
 
+    def target(delay_candidate):
+        """The residual the effects are fitted to: a dead time is a shift, not a column."""
+        return r_base if delay_candidate is None else r_base - delay_candidate.X[:, 0]
+
     def evaluate(chosen, delay_candidate, serial=False):
         """Fit nuisance + chosen; p, se and p_free are returned without the nuisance.
         serial: se counts the residual's serial correlation (`serial_stderr`) and the
         estimate's spread between parts of the run (`block_jackknife_stderr`)."""
-        r = r_base if delay_candidate is None else r_base - delay_candidate.X[:, 0]
+        r = target(delay_candidate)
         columns = nuisance + [c.X for c in chosen]
         p, se, rss, pred, p_free = _solve(columns, nuisance_bounds + [_bounds(c) for c in chosen],
                                           r, fit)
@@ -307,10 +311,8 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
             break
         if cand.effect != "delay":
             halves = constant_over_run(nuisance + [c.X for c in accepted], cand.X,
-                                       r_base if delay_choice is None
-                                       else r_base - delay_choice.X[:, 0], fit,
-                                       channel.columns)
-            if halves is not None and not halves["constant"](config):
+                                       target(delay_choice), fit, channel.columns)
+            if halves is not None and not is_constant(halves, config):
                 rejected[cand.key] = {"candidate": cand, "reason": _drift_words(halves)}
                 taken.add(cand.key)
                 continue
@@ -365,8 +367,8 @@ def constant_over_run(others, X, r, fit, columns_per_sample):
     every fitting row) leaves the footprint u = X p; u's scale is fitted again, with the
     others, on each half. Returns None where a half cannot determine it, else
     {"early", "late": the two scales (1: the whole-run size); "change": |early - late| /
-    their mean; "sigmas": |early - late| in standard errors (serial correlation counted);
-    "constant": config -> bool}.
+    their mean; "sigmas": |early - late| in standard errors (serial correlation counted)}
+    (`is_constant` judges it).
 
     A constant effect is as large in both halves within noise; a drift that a constant
     form absorbs (a torque sensor's offset warming up, fitted as a friction or a static
@@ -398,9 +400,13 @@ def constant_over_run(others, X, r, fit, columns_per_sample):
     change = abs(early - late) / mean if mean > 0 else np.inf
     spread = np.hypot(se_early, se_late)
     sigmas = abs(early - late) / spread if spread > 0 else np.inf
-    return {"early": early, "late": late, "change": change, "sigmas": sigmas,
-            "constant": lambda config: not (change > config.constant_change
-                                            and sigmas > config.constant_sigmas)}
+    return {"early": early, "late": late, "change": change, "sigmas": sigmas}
+
+
+def is_constant(halves, config: SelectionConfig) -> bool:
+    """False when the halves' sizes are both far apart and beyond their noise."""
+    return not (halves["change"] > config.constant_change
+                and halves["sigmas"] > config.constant_sigmas)
 
 
 def _drift_words(halves):

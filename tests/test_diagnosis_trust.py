@@ -411,7 +411,7 @@ def test_an_effect_that_grows_over_the_run_is_not_constant():
     in time, r = X t / T, is 1/2 then 3/2 of its whole-run size on the two halves
     (closed form for |X| = 1: the half-means of t / T over the mean), 100 % apart, and is
     not constant; a nuisance column (an offset) fitted beside it changes neither."""
-    from cornerlab.diagnosis.selection import SelectionConfig, constant_over_run
+    from cornerlab.diagnosis.selection import SelectionConfig, constant_over_run, is_constant
 
     rng = np.random.default_rng(12_23)
     n = 4000
@@ -422,11 +422,11 @@ def test_an_effect_that_grows_over_the_run_is_not_constant():
     noise = rng.normal(0.0, 1.0, n)
     config = SelectionConfig()
     steady = constant_over_run([offset], X, 0.5 + 3.0 * X[:, 0] + noise, fit, 1)
-    assert steady["constant"](config)
+    assert is_constant(steady, config)
     assert steady["early"] == pytest.approx(1.0, abs=0.03)
     assert steady["late"] == pytest.approx(1.0, abs=0.03)
     growing = constant_over_run([offset], X, 0.5 + 6.0 * t * X[:, 0] + noise, fit, 1)
-    assert not growing["constant"](config)
+    assert not is_constant(growing, config)
     assert growing["early"] == pytest.approx(0.5, abs=0.03)
     assert growing["late"] == pytest.approx(1.5, abs=0.03)
     assert growing["change"] == pytest.approx(1.0, abs=0.05) and growing["sigmas"] > 20
