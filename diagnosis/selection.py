@@ -62,7 +62,8 @@ class SelectionConfig:
     # A catalog effect is a constant of the robot: fitted on the earlier and on the later
     # half of the fitting rows it must leave the same footprint. One whose footprint
     # changes between the halves by more than `constant_change` of its size, and by more
-    # than `constant_sigmas` standard errors, is not named (`constant_over_run`).
+    # than `constant_sigmas` standard errors, is not named (`constant_over_run`; not with
+    # retry_after_holdout_failure, where candidates come in pairs).
     constant_change: float = 0.5
     constant_sigmas: float = 4.0
 
@@ -309,7 +310,11 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
                 set_aside.append(cand)
                 continue
             break
-        if cand.effect != "delay":
+        # Only where candidates stand alone: where several effects share one footprint
+        # (retry_after_holdout_failure: a gear's offset and its deflection on its link
+        # encoder), a candidate fitted before its partner carries the partner's footprint,
+        # which is another size in each half as the torque is.
+        if cand.effect != "delay" and not config.retry_after_holdout_failure:
             halves = constant_over_run(nuisance + [c.X for c in accepted], cand.X,
                                        target(delay_choice), fit, channel.columns)
             if halves is not None and not is_constant(halves, config):
