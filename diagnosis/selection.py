@@ -377,7 +377,15 @@ def constant_over_run(others, X, r, fit, columns_per_sample):
 
     A constant effect is as large in both halves within noise; a drift that a constant
     form absorbs (a torque sensor's offset warming up, fitted as a friction or a static
-    torque) is smaller in one half than in the other."""
+    torque) is smaller in one half than in the other.
+
+    The halves are taken by direction: the rows where u > 0, those where u < 0 and
+    those where u = 0 are each split at their own middle sample (`_halves_by_sign`).
+    Where the footprint changes sign often (a sine, a square) that is the run's two
+    halves in time. Where it does not (a constant-velocity run goes out, then back), a
+    split in time alone would also be a split by direction, and a form that fits one
+    direction better than the other (an asymmetric friction fitted by a symmetric law)
+    would look like a drift."""
     rows = np.flatnonzero(fit)
     sample = rows // columns_per_sample
     if len(np.unique(sample)) < 2 * JACKKNIFE_MIN_BLOCK_SAMPLES:
@@ -388,9 +396,9 @@ def constant_over_run(others, X, r, fit, columns_per_sample):
         return None
     footprint = X[rows] @ p[-X.shape[1]:]
     design = np.column_stack([full[:, :full.shape[1] - X.shape[1]], footprint])
-    cut = sample[len(sample) // 2]
+    early = _halves_by_sign(footprint, sample)
     scales = []
-    for part in (sample < cut, sample >= cut):
+    for part in (early, ~early):
         A, b = design[part], r[rows][part]
         q, _, rank, _ = np.linalg.lstsq(A, b, rcond=None)
         if A.shape[0] <= A.shape[1] or rank < A.shape[1]:
@@ -406,6 +414,18 @@ def constant_over_run(others, X, r, fit, columns_per_sample):
     spread = np.hypot(se_early, se_late)
     sigmas = abs(early - late) / spread if spread > 0 else np.inf
     return {"early": early, "late": late, "change": change, "sigmas": sigmas}
+
+
+def _halves_by_sign(u, sample):
+    """Rows in the earlier half (True) or the later half: the earlier half of the rows
+    where u > 0 (by sample, in time order), of those where u < 0 and of those where
+    u = 0, so each half sees both directions of motion as often as the run does."""
+    early = np.zeros(len(u), bool)
+    for group in (u > 0, u < 0, u == 0):
+        s = sample[group]
+        if s.size:
+            early[group] = s < s[len(s) // 2]
+    return early
 
 
 def is_constant(halves, config: SelectionConfig) -> bool:

@@ -434,6 +434,36 @@ def test_an_effect_that_grows_over_the_run_is_not_constant():
     assert constant_over_run([offset], X[:30], noise[:30], fit[:30], 1) is None
 
 
+def test_the_halves_see_both_directions_of_an_out_and_back_run():
+    """constant_over_run on a constant-velocity run that goes out (first half, X = +1)
+    and comes back (X = -1), on written rows (unit noise, 4000 samples). A friction of
+    3 out and 1.5 back, fitted by a symmetric law (X alone): the whole-run size is their
+    mean, 2.25. Split in time alone, the halves would be the two directions, 3 / 2.25 =
+    4/3 and 1.5 / 2.25 = 2/3, 67 % apart: a drift that is not there. Split by direction,
+    each half holds as many rows out as back: 1 and 1. A drift r = X t / T (size
+    growing linearly) on the same run: the halves are then the first and third quarters
+    against the second and fourth, mean t / T 3/8 against 5/8 of the whole run's 1/2,
+    so 3/4 then 5/4 (closed form), 50 % apart: on such a run a drift must be larger to
+    be seen."""
+    from cornerlab.diagnosis.selection import SelectionConfig, constant_over_run, is_constant
+
+    rng = np.random.default_rng(12_22)
+    n = 4000
+    t = np.arange(n) / n
+    X = np.where(t < 0.5, 1.0, -1.0)[:, None]
+    fit = np.ones(n, bool)
+    noise = rng.normal(0.0, 1.0, n)
+    asymmetric = np.where(X[:, 0] > 0, 3.0, -1.5) + noise
+    split = constant_over_run([], X, asymmetric, fit, 1)
+    assert split["early"] == pytest.approx(1.0, abs=0.03)
+    assert split["late"] == pytest.approx(1.0, abs=0.03)
+    assert is_constant(split, SelectionConfig())
+    growing = constant_over_run([], X, 6.0 * t * X[:, 0] + noise, fit, 1)
+    assert growing["early"] == pytest.approx(0.75, abs=0.03)
+    assert growing["late"] == pytest.approx(1.25, abs=0.03)
+    assert growing["change"] == pytest.approx(0.5, abs=0.05)
+
+
 def test_a_drifting_torque_offset_is_not_named_a_constant_effect(tmp_path):
     """Seed 4's sweep case 169, made again by the lab twin: a current sensor's offset on
     axis 1 warming up, tau = A (1 - exp(-t / T)) (truths/torques.py, not a catalog form),
