@@ -203,7 +203,7 @@ def run_main_study(out: Path, progress: bool = True, parts=None, results: bool =
         raise ValueError(f"study: unknown part(s) {', '.join(unknown)}; "
                          f"known: {', '.join(table)}")
     names = _submission_order([name for name in table if not parts or name in parts])
-    summary = {"parts": {}, "wall_seconds": {}, "failed": {}}
+    summary = {"parts": {}, "wall_seconds": {}, "cpu_seconds": {}, "failed": {}}
     inline = (workers == 1 or len(names) == 1) and not scheduler
     t0 = time.perf_counter()
 
@@ -215,6 +215,9 @@ def run_main_study(out: Path, progress: bool = True, parts=None, results: bool =
             summary["parts"][name] = {"error": outcome.error}
             summary["failed"][name] = outcome.error
         summary["wall_seconds"][name] = round(outcome.wall_seconds, 2)
+        # Its process's and its own sweep's cases' (sweeps/engine.py): the parts share
+        # the cores, so a part's wall time says little about what it cost.
+        summary["cpu_seconds"][name] = round(outcome.cpu_seconds, 1)
         if name == "fidelity" and outcome.ok:  # the table of issue 16 at the top level
             summary["fidelity"] = outcome.value["rows"]
         summary["study_wall_seconds"] = round(time.perf_counter() - t0, 2)

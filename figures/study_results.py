@@ -39,8 +39,8 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
 
     Clones SOURCE (this repository) into CLONE (which must not exist), runs `make study`
     there with a time limit and writes docs/results/study_wall_time.json here: wall time,
-    the 1-minute load average (mean and max over the run), each part's wall_seconds from
-    the clone's summary.json, and the CPU seconds of make study's processes, setup
+    the 1-minute load average (mean and max over the run), each part's wall and CPU
+    seconds from the clone's summary.json, and the CPU seconds of make study's processes, setup
     included: divided by the cores, the least wall time that work can take on this
     machine. A run past the limit is recorded as incomplete with the parts it finished.
     The machine's speed is recorded before and after (benchmarks/run_benchmarks.py's
@@ -109,7 +109,8 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         "setup_seconds": (round(setup - (clone / "Makefile").stat().st_mtime, 1)
                           if setup else None),
         "study_wall_seconds": summary.get("study_wall_seconds"),
-        "parts_wall_seconds": parts, "failed": summary.get("failed", {}),
+        "parts_wall_seconds": parts, "parts_cpu_seconds": summary.get("cpu_seconds", {}),
+        "failed": summary.get("failed", {}),
         "engine": summary.get("engine"),
         "load_average_1min": {"mean": round(mean_load, 2), "max": round(max(loads), 2)},
         "cores": cores,

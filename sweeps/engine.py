@@ -42,6 +42,9 @@ class CaseOutcome:
     error: str = ""  # "ExceptionType: message" (first line), "timeout after N s"
     traceback: str = ""
     wall_seconds: float = 0.0
+    # CPU of the case's process while it ran (all its threads), plus that of the cases
+    # it handed to the cluster itself (a study part's sweep): 0 where it did not finish.
+    cpu_seconds: float = 0.0
 
 
 @dc.dataclass
@@ -53,15 +56,26 @@ class EngineInfo:
     scheduler: str  # address ("" for the inline engine)
 
 
-def _run_one(fn: Callable, args: tuple, kwargs: dict) -> tuple[bool, Any, str, str, float]:
-    """Worker side: run one case and catch everything, so a failure is data, not a crash."""
-    start = time.perf_counter()
+# CPU seconds of the cases this process received back from the cluster's other
+# processes: a case that sweeps (a study part) counts its own cases' CPU by the change.
+_received_cpu = [0.0]
+
+
+def _run_one(fn: Callable, args: tuple,
+             kwargs: dict) -> tuple[bool, Any, str, str, float, float]:
+    """Worker side: run one case and catch everything, so a failure is data, not a crash.
+    Returns (ok, value, error, traceback, wall seconds, CPU seconds)."""
+    start, cpu0, received0 = time.perf_counter(), time.process_time(), _received_cpu[0]
+
+    def cpu() -> float:
+        return time.process_time() - cpu0 + _received_cpu[0] - received0
+
     try:
         value = fn(*args, **kwargs)
-        return True, value, "", "", time.perf_counter() - start
+        return True, value, "", "", time.perf_counter() - start, cpu()
     except BaseException as error:  # noqa: BLE001 - a case's failure is recorded, never fatal
         message = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
-        return False, None, message, traceback.format_exc(), time.perf_counter() - start
+        return False, None, message, traceback.format_exc(), time.perf_counter() - start, cpu()
 
 
 def default_workers() -> int:
@@ -93,13 +107,13 @@ def _announce_start() -> None:
 
 
 def _run_after(fn: Callable, args: tuple, kwargs: dict, needed: dict,
-               *finished: tuple) -> tuple[bool, Any, str, str, float]:
+               *finished: tuple) -> tuple[bool, Any, str, str, float, float]:
     """Worker side of a case that waited for others (`finished`: their _run_one results,
     in `after` order): run it, unless one it needs failed. needed: {position in
     `finished`: that case's key}."""
     failed = [key for pos, key in needed.items() if not finished[pos][0]]
     if failed:
-        return False, None, f"skipped: needs {', '.join(failed)}, which failed", "", 0.0
+        return False, None, f"skipped: needs {', '.join(failed)}, which failed", "", 0.0, 0.0
     _announce_start()
     return _run_one(fn, args, kwargs)
 
@@ -157,8 +171,11 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
     outcomes: list[CaseOutcome | None] = [None] * len(cases)
     bar = _progress_bar(len(cases), description, progress)
 
-    def record(i: int, ok: bool, value, error: str, tb: str, wall: float) -> None:
-        outcome = CaseOutcome(i, keys[i], ok, value, error, tb, wall)
+    def record(i: int, ok: bool, value, error: str, tb: str, wall: float,
+               cpu: float = 0.0) -> None:
+        outcome = CaseOutcome(i, keys[i], ok, value, error, tb, wall, cpu)
+        if not inline:  # computed in another process (inline: in this one's own CPU)
+            _received_cpu[0] += cpu
         outcomes[i] = outcome
         if on_result is not None:
             on_result(outcome)

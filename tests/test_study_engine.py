@@ -65,6 +65,9 @@ def _check(summary, out):
     assert summary["parts"]["square_abb"] == {"value": 1}
     assert summary["parts"]["compare"] == {"generator": sum(k * k for k in range(6))}
     assert json.loads((out / "summary.json").read_text())["failed"] == summary["failed"]
+    # every part's cost, a skipped one's nothing (test_sweep_engine checks the counting)
+    assert set(summary["cpu_seconds"]) == set(summary["parts"])
+    assert summary["cpu_seconds"]["friction_validation"] == 0.0
 
 
 def test_study_inline_records_failures_and_respects_dependencies(tmp_path):

@@ -115,3 +115,42 @@ def test_a_case_queued_behind_others_is_not_timed_out_for_waiting():
                        timeout=2.5)
     assert [o.ok for o in out[:4]] == [True] * 4, [o.error for o in out]
     assert out[4].error == "timeout after 2.5 s"
+
+
+def _burn(seconds):
+    """Busy for `seconds` of this process's CPU: returns the CPU it measured."""
+    start = time.process_time()
+    while time.process_time() - start < seconds:
+        pass
+    return time.process_time() - start
+
+
+def _submit_burns_and_wait(count, seconds, **engine):
+    """Like a study part that sweeps: CPU-bound cases handed on, this case only waits."""
+    if not engine:
+        from distributed import get_worker
+
+        engine = {"scheduler": get_worker().scheduler.address}
+    outcomes, _ = run_cases(_burn, [(seconds,)] * count, progress=False, **engine)
+    return sum(o.value for o in outcomes)
+
+
+@pytest.mark.parametrize("inline", [True, False])
+def test_a_case_counts_the_cpu_of_the_cases_it_hands_on(inline):
+    """A case's cpu_seconds is its process's CPU while it ran plus that of the cases it
+    handed to the cluster: a part that only waits for its sweep costs what its sweep
+    cost (three cases of 0.3 s: at least 0.9 s), counted once when the sweep ran in the
+    same process (inline: the process's own CPU already holds it; a double count would
+    be 1.8 s). The cost of the engine's own threads over the case: under 0.5 s."""
+    if inline:
+        out, _ = run_cases(_submit_burns_and_wait, [{"count": 3, "seconds": 0.3, "inline": True},
+                                                     {"count": 1, "seconds": 0.0, "inline": True}],
+                           inline=True, progress=False)
+        assert out[1].cpu_seconds < 0.5
+    else:
+        out, _ = run_cases(_submit_burns_and_wait, [(3, 0.3)], workers=1, waiting=[0],
+                           progress=False, timeout=120)
+    assert out[0].ok, out[0].error
+    burnt = out[0].value
+    assert burnt >= 0.9
+    assert burnt <= out[0].cpu_seconds < burnt + 0.5
