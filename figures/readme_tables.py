@@ -311,7 +311,11 @@ def _study_wall_time(r: dict) -> str:
     if stick:
         rows.append(["the machine's speed: the bare plant stepping 10 s, CPU, best of 3 "
                      "(before / after)", f"{stick['before']:.2f} s / {stick['after']:.2f} s"])
-    rows += [[f"part `{name}`" + (" (failed)" if name in r["failed"] else ""), _minutes(sec)]
+    # A part's CPU (its own process's and its cases') where the run recorded it: the
+    # parts share the cores, so their wall times overlap.
+    cpu = r.get("parts_cpu_seconds") or {}
+    rows += [[f"part `{name}`" + (" (failed)" if name in r["failed"] else ""),
+              _minutes(sec) + (f" wall, {_minutes(cpu[name])} CPU" if name in cpu else "")]
              for name, sec in parts]
     return _table(["study wall time", "value"], rows)
 
