@@ -23,7 +23,10 @@ import os
 import time
 from pathlib import Path
 
-from run_benchmarks import machine_yardstick  # the script's own folder is on sys.path
+from run_benchmarks import (  # the script's own folder is on sys.path
+    machine_yardstick,
+    machine_yardstick_two_at_once,
+)
 
 
 def _timed_sweep(config, out, workers, resume):
@@ -81,9 +84,11 @@ def main(argv=None):
         return
     config = DetectionSweepConfig(cases=args.cases, seed=args.seed)
     yardstick_before = machine_yardstick()
+    loaded_before = machine_yardstick_two_at_once()
     summary, wall, load = _timed_sweep(config, args.out / "sweep", 2,
                                        resume=args.resume or bool(scaling))
     yardstick_after = machine_yardstick()
+    loaded_after = machine_yardstick_two_at_once()
     total = summary["wall_seconds"]
     if scaling:  # the first cases ran in the scale-out's 2-worker sweep
         total += results["scaling"]["wall_seconds_2_workers"]
@@ -97,6 +102,9 @@ def main(argv=None):
     results["sweep"]["load_average_at_start"] = load
     results["sweep"]["bare_plant_10s_cpu_seconds"] = {"before": yardstick_before,
                                                       "after": yardstick_after}
+    # ... on both cores at once, as the sweep runs (a core is slower when both compute).
+    results["sweep"]["bare_plant_10s_cpu_seconds_two_at_once"] = {
+        "before": round(loaded_before, 3), "after": round(loaded_after, 3)}
     results["sweep"]["command"] = command_line()
     path = write_results(args.name, results)
     print(json.dumps({"results": str(path), **{k: results["sweep"][k] for k in keep[:14]},

@@ -53,6 +53,27 @@ def machine_yardstick(repeat=3, duration=10.0):
                for _ in range(repeat))
 
 
+def machine_yardstick_two_at_once(workers=2):
+    """`machine_yardstick` on `workers` Dask worker processes at the same time, their mean:
+    the machine's speed with every core busy, as in a sweep or the study. On this virtual
+    machine a core is slower while the other computes too, which the one-process
+    yardstick does not see."""
+    import sys
+
+    import cloudpickle
+
+    from cornerlab.sweeps.engine import run_cases
+
+    # This script is not importable on the workers: its functions go by value.
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    outcomes, _ = run_cases(machine_yardstick, [()] * workers, workers=workers,
+                            progress=False)
+    failed = [o.error for o in outcomes if not o.ok]
+    if failed:
+        raise RuntimeError(f"yardstick on {workers} workers failed: {failed[0]}")
+    return sum(o.value for o in outcomes) / workers
+
+
 def _bare_plant_seconds(params, time_step, duration):
     """(wall, cpu) seconds of the bare plant simulating `duration` s (plant alone)."""
     from pydrake.multibody.plant import MultibodyPlant

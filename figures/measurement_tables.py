@@ -95,7 +95,10 @@ def _detection_sweep(r: dict) -> str:
     stick = sweep.get("bare_plant_10s_cpu_seconds")
     if stick:
         scale += (" The machine's speed, the bare plant stepping 10 s (CPU, best of 3): "
-                  f"{stick['before']:.2f} s before the sweep, {stick['after']:.2f} s after.")
+                  f"{stick['before']:.2f} s before the sweep, {stick['after']:.2f} s after")
+        loaded = sweep.get("bare_plant_10s_cpu_seconds_two_at_once")
+        scale += (f"; on both cores at once {loaded['before']:.2f} s and "
+                  f"{loaded['after']:.2f} s." if loaded else ".")
     return table + scale
 
 

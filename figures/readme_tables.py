@@ -311,6 +311,10 @@ def _study_wall_time(r: dict) -> str:
     if stick:
         rows.append(["the machine's speed: the bare plant stepping 10 s, CPU, best of 3 "
                      "(before / after)", f"{stick['before']:.2f} s / {stick['after']:.2f} s"])
+    loaded = r.get("bare_plant_10s_cpu_seconds_two_at_once")
+    if loaded:
+        rows.append(["the same on both cores at once, their mean (before / after)",
+                     f"{loaded['before']:.2f} s / {loaded['after']:.2f} s"])
     # A part's CPU (its own process's and its cases') where the run recorded it: the
     # parts share the cores, so their wall times overlap.
     cpu = r.get("parts_cpu_seconds") or {}

@@ -44,7 +44,8 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
     included: divided by the cores, the least wall time that work can take on this
     machine. A run past the limit is recorded as incomplete with the parts it finished.
     The machine's speed is recorded before and after (benchmarks/run_benchmarks.py's
-    yardstick, the bare plant stepping 10 s): two runs' times compare only at one speed.
+    yardstick, the bare plant stepping 10 s, alone and on both cores at once): two runs'
+    times compare only at one speed.
     """
     import os
     import resource
@@ -66,6 +67,7 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
             stop.wait(sample_seconds)
 
     yardstick = {"before": _machine_yardstick(source)}
+    loaded = {"before": _machine_yardstick(source, two_at_once=True)}
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
     t0 = time.perf_counter()
@@ -98,6 +100,7 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
     stop.set()
     sampler.join()
     yardstick["after"] = _machine_yardstick(source)
+    loaded["after"] = _machine_yardstick(source, two_at_once=True)
     parts = summary.get("wall_seconds", {})
     setup = (clone / ".venv" / ".installed").stat().st_mtime if (
         clone / ".venv" / ".installed").is_file() else None
@@ -121,6 +124,7 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
                             "for, setup included (resource.RUSAGE_CHILDREN)",
         "cpu_bound_seconds": round(cpu / cores, 1) if complete else None,
         "bare_plant_10s_cpu_seconds": yardstick,
+        "bare_plant_10s_cpu_seconds_two_at_once": loaded,
     }
     write_results("study_wall_time", results,
                   command=f"python -m cornerlab.figures.study_results --clone {clone} "
@@ -128,15 +132,15 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
     return results
 
 
-def _machine_yardstick(source: Path) -> float:
-    """The bare plant's CPU seconds for 10 s, best of 3 (in this process: RUSAGE_CHILDREN
-    does not count it)."""
+def _machine_yardstick(source: Path, two_at_once: bool = False) -> float:
+    """The bare plant's CPU seconds for 10 s, best of 3, in this process (RUSAGE_CHILDREN
+    does not count it) or on two worker processes at once (their mean)."""
     import sys
 
     sys.path.insert(0, str(Path(source) / "benchmarks"))
-    from run_benchmarks import machine_yardstick
+    from run_benchmarks import machine_yardstick, machine_yardstick_two_at_once
 
-    return round(machine_yardstick(), 3)
+    return round(machine_yardstick_two_at_once() if two_at_once else machine_yardstick(), 3)
 
 
 if __name__ == "__main__":
