@@ -244,6 +244,25 @@ def resolve_transmissions(robot_params, transmissions, time_step,
     return resolved
 
 
+def gear_torques(gears, motor_state, robot_state, m, n):
+    """`transmission_torque` of each gear (joint index, k, d, b) in Python floats: tau_t
+    from motor_state [theta_m; omega_m] (2m) and robot_state [q; v] (2n), the same
+    operations in the same order (tests/test_drivetrain.py checks it against the array
+    form)."""
+    out = []
+    for i, (j, k, d, b) in enumerate(gears):
+        x = float(motor_state[i]) - float(robot_state[j])
+        xdot = float(motor_state[m + i]) - float(robot_state[n + j])
+        half = 0.5 * b
+        engaged = abs(x) > half
+        dz = x - half if x > half else (x + half if x < -half else 0.0)
+        tau = k * dz + d * xdot * (1.0 if engaged else 0.0)
+        if b > 0:  # teeth in contact push only
+            tau = (max(tau, 0.0) if x > 0 else min(tau, 0.0)) if engaged else 0.0
+        out.append(tau)
+    return out
+
+
 class Drivetrain(LeafSystem):
     """Motor inertias behind elastic, backlashed gears (module docstring), the system
     "drivetrain".
@@ -290,6 +309,11 @@ class Drivetrain(LeafSystem):
         self._d = np.array([r.damping for r in resolved])
         self._b = np.array([r.backlash for r in resolved])
         self._j_m = np.array([r.motor_inertia for r in resolved])
+        # The same numbers as Python floats, per transmission: the step's law on one to
+        # three joints costs less in scalar arithmetic than in numpy calls (it runs at
+        # every plant step; `gear_torques`).
+        self._gears = [(int(r.joint - 1), float(r.stiffness), float(r.damping),
+                        float(r.backlash)) for r in resolved]
         self.set_name("drivetrain")
         self.resolved = resolved
         self.transmission_joints = [r.joint for r in resolved]
@@ -323,16 +347,21 @@ class Drivetrain(LeafSystem):
         return x[:self._m], x[self._m:]
 
     def _link_torque(self, context):
-        theta, omega = self._motor(context)
+        """tau_t of the transmission joints (m,) from the state at this instant."""
+        if not self._m:
+            return np.zeros(0)
+        x = context.get_discrete_state(self._state_index).get_value()
         state = self.robot_state.Eval(context)
-        q, v = state[:self._n][self._index], state[self._n:][self._index]
-        return transmission_torque(theta - q, omega - v, self._k, self._d, self._b)
+        return np.array(gear_torques(self._gears, x, state, self._m, self._n))
 
     def next_motor_state(self, context):
-        """[theta_m; omega_m] after one step (semi-implicit Euler, tau_t at the start)."""
+        """[theta_m; omega_m] after one step (semi-implicit Euler, tau_t at the start).
+        tau_t is the generalized_force port's value, which the plant's step has just
+        evaluated on the same pre-step context (computed once: Drake caches it)."""
         theta, omega = self._motor(context)
         tau_cmd = self.torque_command.Eval(context)[self._index]
-        omega_next = omega + self._h * (tau_cmd - self._link_torque(context)) / self._j_m
+        tau_t = self.generalized_force.Eval(context)[self._index]
+        omega_next = omega + self._h * (tau_cmd - tau_t) / self._j_m
         return np.concatenate([theta + self._h * omega_next, omega_next])
 
     def _discrete_update(self, context, discrete_state):

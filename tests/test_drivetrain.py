@@ -153,6 +153,32 @@ def test_teeth_push_but_never_pull():
     assert transmission_torque(1e-3 + 1e-5, 0.1, k, d, 2e-3) == pytest.approx(11.0, rel=1e-12)
 
 
+def test_the_systems_scalar_law_is_the_array_law_bit_for_bit():
+    """gear_torques (what the system steps with, in Python floats) against
+    transmission_torque (numpy) on 2000 random deflections spanning the dead zone, with and
+    without backlash, and on the edges: x = 0, x = +-b/2 exactly (in the dead zone: not
+    engaged), separating teeth."""
+    from cornerlab.systems.drivetrain import gear_torques, transmission_torque
+
+    rng = np.random.default_rng(5)
+    for b in (0.0, 1e-3):
+        k, d = 3e4, 40.0
+        x = np.concatenate([rng.uniform(-3e-3, 3e-3, 2000), [0.0, 0.5 * b, -0.5 * b]])
+        xdot = np.concatenate([rng.normal(0.0, 0.5, 2000), [0.3, -0.2, 0.2]])
+        expected = transmission_torque(x, xdot, k, d, b)
+        # As the system reads them: motor state [theta_m; omega_m], plant state [q; v],
+        # one gear on joint 2 of three (q = 0.1, v = -0.3 there).
+        q, v = 0.1, -0.3
+        got = [gear_torques([(1, k, d, b)], [q + xi, v + xdi],
+                            [0.0, q, 0.0, 0.0, v, 0.0], 1, 3)[0]
+               for xi, xdi in zip(x, xdot, strict=True)]
+        # (q + x) - q is not always x in floating point: compare on what the system sees.
+        seen_x = (q + x) - q
+        seen_xdot = (v + xdot) - v
+        np.testing.assert_array_equal(got, transmission_torque(seen_x, seen_xdot, k, d, b))
+        assert np.allclose(got, expected, rtol=1e-9, atol=1e-9 * k * 3e-3)
+
+
 def test_rigid_joints_pass_through_and_report_q():
     q = np.array([0.1, -0.2, 0.3, -0.4, 0.5, -0.6])
     command = np.array([11.0, -22.0, 33.0, -4.0, 5.0, -6.0])
