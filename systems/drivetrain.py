@@ -306,7 +306,6 @@ class Drivetrain(LeafSystem):
         self._n, self._m, self._h = n, m, h
         self._index = np.array([r.joint - 1 for r in resolved], int)
         self._k = np.array([r.stiffness for r in resolved])
-        self._d = np.array([r.damping for r in resolved])
         self._b = np.array([r.backlash for r in resolved])
         self._j_m = np.array([r.motor_inertia for r in resolved])
         # The same numbers as Python floats, per transmission: the step's law on one to
