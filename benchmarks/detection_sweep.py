@@ -24,8 +24,10 @@ import time
 from pathlib import Path
 
 from run_benchmarks import (  # the script's own folder is on sys.path
+    cpu_counters,
     machine_yardstick,
     machine_yardstick_two_at_once,
+    steal_share,
 )
 
 
@@ -85,8 +87,10 @@ def main(argv=None):
     config = DetectionSweepConfig(cases=args.cases, seed=args.seed)
     yardstick_before = machine_yardstick()
     loaded_before = machine_yardstick_two_at_once()
+    counters = cpu_counters()
     summary, wall, load = _timed_sweep(config, args.out / "sweep", 2,
                                        resume=args.resume or bool(scaling))
+    stolen = steal_share(counters, cpu_counters())
     yardstick_after = machine_yardstick()
     loaded_after = machine_yardstick_two_at_once()
     total = summary["wall_seconds"]
@@ -105,6 +109,8 @@ def main(argv=None):
     # ... on both cores at once, as the sweep runs (a core is slower when both compute).
     results["sweep"]["bare_plant_10s_cpu_seconds_two_at_once"] = {
         "before": round(loaded_before, 3), "after": round(loaded_after, 3)}
+    # Of the machine's CPU time during the sweep, what the hypervisor gave to other guests.
+    results["sweep"]["cpu_steal_share"] = stolen
     results["sweep"]["command"] = command_line()
     path = write_results(args.name, results)
     print(json.dumps({"results": str(path), **{k: results["sweep"][k] for k in keep[:14]},

@@ -74,6 +74,29 @@ def machine_yardstick_two_at_once(workers=2):
     return sum(o.value for o in outcomes) / workers
 
 
+def cpu_counters():
+    """The machine's CPU time since boot in clock ticks, from /proc/stat's first line:
+    {"busy", "idle", "steal"}; None where there is no /proc/stat (not Linux)."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()
+        user, nice, system, idle, iowait, irq, softirq, steal = (int(v) for v in fields[1:9])
+    except (OSError, ValueError, IndexError):
+        return None
+    return {"busy": user + nice + system + irq + softirq, "idle": idle + iowait,
+            "steal": steal}
+
+
+def steal_share(before, after):
+    """The share of the machine's CPU time between two `cpu_counters()` that the
+    hypervisor gave to other guests (steal time): the cores this virtual machine had
+    were that much less than its core count. None without the counters."""
+    if not before or not after:
+        return None
+    delta = {k: after[k] - before[k] for k in before}
+    total = sum(delta.values())
+    return round(delta["steal"] / total, 3) if total > 0 else None
+
+
 def _bare_plant_seconds(params, time_step, duration):
     """(wall, cpu) seconds of the bare plant simulating `duration` s (plant alone)."""
     from pydrake.multibody.plant import MultibodyPlant

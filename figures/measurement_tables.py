@@ -99,6 +99,9 @@ def _detection_sweep(r: dict) -> str:
         loaded = sweep.get("bare_plant_10s_cpu_seconds_two_at_once")
         scale += (f"; on both cores at once {loaded['before']:.2f} s and "
                   f"{loaded['after']:.2f} s." if loaded else ".")
+    if sweep.get("cpu_steal_share") is not None:
+        scale += (f" Of the machine's CPU time during the sweep, {sweep['cpu_steal_share']:.0%} "
+                  "went to other virtual machines (steal time).")
     return table + scale
 
 

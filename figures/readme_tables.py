@@ -315,6 +315,9 @@ def _study_wall_time(r: dict) -> str:
     if loaded:
         rows.append(["the same on both cores at once, their mean (before / after)",
                      f"{loaded['before']:.2f} s / {loaded['after']:.2f} s"])
+    if r.get("cpu_steal_share") is not None:
+        rows.append(["of the machine's CPU time during the run, taken by other virtual machines "
+                     "(steal time)", f"{r['cpu_steal_share']:.0%}"])
     # A part's CPU (its own process's and its cases') where the run recorded it: the
     # parts share the cores, so their wall times overlap.
     cpu = r.get("parts_cpu_seconds") or {}

@@ -70,6 +70,7 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
     loaded = {"before": _machine_yardstick(source, two_at_once=True)}
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
+    counters = _cpu_counters(source)
     t0 = time.perf_counter()
     subprocess.run(["git", "clone", "--quiet", str(source), str(clone)], check=True)
     log = clone.parent / f"{clone.name}.make_study.log"
@@ -87,6 +88,7 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         except subprocess.TimeoutExpired:
             complete = False
     wall = time.perf_counter() - t0
+    stolen = _steal_share(source, counters)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     summary_file = clone / "out" / "study" / "summary.json"
@@ -125,11 +127,29 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         "cpu_bound_seconds": round(cpu / cores, 1) if complete else None,
         "bare_plant_10s_cpu_seconds": yardstick,
         "bare_plant_10s_cpu_seconds_two_at_once": loaded,
+        # Of the machine's CPU time during the run, what the hypervisor gave to other
+        # guests (/proc/stat): the cores were that much fewer than `cores`.
+        "cpu_steal_share": stolen,
     }
     write_results("study_wall_time", results,
                   command=f"python -m cornerlab.figures.study_results --clone {clone} "
                           f"--timeout {timeout:g}")
     return results
+
+
+def _cpu_counters(source: Path):
+    import sys
+
+    sys.path.insert(0, str(Path(source) / "benchmarks"))
+    from run_benchmarks import cpu_counters
+
+    return cpu_counters()
+
+
+def _steal_share(source: Path, before):
+    from run_benchmarks import steal_share
+
+    return steal_share(before, _cpu_counters(source))
 
 
 def _machine_yardstick(source: Path, two_at_once: bool = False) -> float:
