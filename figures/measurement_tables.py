@@ -100,8 +100,9 @@ def _detection_sweep(r: dict) -> str:
         scale += (f"; on both cores at once {loaded['before']:.2f} s and "
                   f"{loaded['after']:.2f} s." if loaded else ".")
     if sweep.get("cpu_steal_share") is not None:
-        scale += (f" Of the machine's CPU time during the sweep, {sweep['cpu_steal_share']:.0%} "
-                  "went to other virtual machines (steal time).")
+        stolen = 100 * sweep["cpu_steal_share"]
+        scale += (f" Of the machine's CPU time during the sweep, {stolen:.0f} % went to other "
+                  "virtual machines (steal time).")
     return table + scale
 
 

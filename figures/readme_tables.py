@@ -317,7 +317,7 @@ def _study_wall_time(r: dict) -> str:
                      f"{loaded['before']:.2f} s / {loaded['after']:.2f} s"])
     if r.get("cpu_steal_share") is not None:
         rows.append(["of the machine's CPU time during the run, taken by other virtual machines "
-                     "(steal time)", f"{r['cpu_steal_share']:.0%}"])
+                     "(steal time)", f"{100 * r['cpu_steal_share']:.0f} %"])
     # A part's CPU (its own process's and its cases') where the run recorded it: the
     # parts share the cores, so their wall times overlap.
     cpu = r.get("parts_cpu_seconds") or {}
