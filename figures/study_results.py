@@ -66,11 +66,12 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
             loads.append(os.getloadavg()[0])
             stop.wait(sample_seconds)
 
-    yardstick = {"before": _machine_yardstick(source)}
-    loaded = {"before": _machine_yardstick(source, two_at_once=True)}
+    bench = _benchmarks(source)
+    yardstick = {"before": _machine_yardstick(bench)}
+    loaded = {"before": _machine_yardstick(bench, two_at_once=True)}
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    counters = _cpu_counters(source)
+    counters = bench.cpu_counters()
     t0 = time.perf_counter()
     subprocess.run(["git", "clone", "--quiet", str(source), str(clone)], check=True)
     log = clone.parent / f"{clone.name}.make_study.log"
@@ -88,7 +89,7 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         except subprocess.TimeoutExpired:
             complete = False
     wall = time.perf_counter() - t0
-    stolen = _steal_share(source, counters)
+    stolen = bench.steal_share(counters, bench.cpu_counters())
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     summary_file = clone / "out" / "study" / "summary.json"
@@ -101,8 +102,8 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
         job.wait()
     stop.set()
     sampler.join()
-    yardstick["after"] = _machine_yardstick(source)
-    loaded["after"] = _machine_yardstick(source, two_at_once=True)
+    yardstick["after"] = _machine_yardstick(bench)
+    loaded["after"] = _machine_yardstick(bench, two_at_once=True)
     parts = summary.get("wall_seconds", {})
     setup = (clone / ".venv" / ".installed").stat().st_mtime if (
         clone / ".venv" / ".installed").is_file() else None
@@ -137,30 +138,24 @@ def measure_study_wall_time(clone: Path, *, source: Path | None = None,
     return results
 
 
-def _cpu_counters(source: Path):
+def _benchmarks(source: Path):
+    """benchmarks/run_benchmarks.py of SOURCE (a script folder, not a package): the
+    machine's yardsticks and CPU counters, measured in this process (RUSAGE_CHILDREN does
+    not count them)."""
+    import importlib
     import sys
 
-    sys.path.insert(0, str(Path(source) / "benchmarks"))
-    from run_benchmarks import cpu_counters
-
-    return cpu_counters()
-
-
-def _steal_share(source: Path, before):
-    from run_benchmarks import steal_share
-
-    return steal_share(before, _cpu_counters(source))
+    folder = str(Path(source) / "benchmarks")
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    return importlib.import_module("run_benchmarks")
 
 
-def _machine_yardstick(source: Path, two_at_once: bool = False) -> float:
-    """The bare plant's CPU seconds for 10 s, best of 3, in this process (RUSAGE_CHILDREN
-    does not count it) or on two worker processes at once (their mean)."""
-    import sys
-
-    sys.path.insert(0, str(Path(source) / "benchmarks"))
-    from run_benchmarks import machine_yardstick, machine_yardstick_two_at_once
-
-    return round(machine_yardstick_two_at_once() if two_at_once else machine_yardstick(), 3)
+def _machine_yardstick(bench, two_at_once: bool = False) -> float:
+    """The bare plant's CPU seconds for 10 s, best of 3, in this process or on two worker
+    processes at once (their mean)."""
+    measure = bench.machine_yardstick_two_at_once if two_at_once else bench.machine_yardstick
+    return round(measure(), 3)
 
 
 if __name__ == "__main__":
