@@ -213,7 +213,7 @@ def name_rattles(runs, signals, model, residuals, replay_all, torque_noise,
     (the drive estimate's; None: nothing is tried)."""
     from cornerlab.diagnosis.diagnose import ReplayStopped
     from cornerlab.diagnosis.drive_settings import drive_settings
-    from cornerlab.diagnosis.replay import PLANT_STEPS_PER_PERIOD
+    from cornerlab.diagnosis.replay import plant_steps_per_period
     from cornerlab.diagnosis.signals import SPLIT_BLOCK_SECONDS
 
     config = config or RattleConfig()
@@ -223,7 +223,8 @@ def name_rattles(runs, signals, model, residuals, replay_all, torque_noise,
     rattles, rejected = [], []
     if not joints:
         return rattles, rejected
-    time_step = drive_settings(runs[0]).controller_period / PLANT_STEPS_PER_PERIOD
+    period = drive_settings(runs[0]).controller_period
+    time_step = period / plant_steps_per_period(period)
     block_rows = max(1, round(SPLIT_BLOCK_SECONDS / signals[0].period))
     for j in joints:
         band = _Rattles(signals, residuals, j, torque_noise, config)

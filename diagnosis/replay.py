@@ -7,12 +7,27 @@ command and camera position. The residual channels are measured minus replayed.
 """
 
 import dataclasses as dc
+import math
 
 import numpy as np
 
 CHANNELS = ("encoder", "torque", "camera", "link")
-# The replay's plant steps per controller period (1.008 ms on the IRB 1600's 4.032 ms).
-PLANT_STEPS_PER_PERIOD = 4
+# The replay's plant step: the station's 1.008 ms (a quarter of the IRB 1600's 4.032 ms
+# controller period, StationConfig.plant_time_step), or the controller period itself when
+# that is shorter. The step resolves the arm's mechanics; the drive keeps its own period.
+# An imported KR300 run's drive steps at 0.8 ms, so its replay steps at 0.8 ms too (a
+# heavier, slower arm than the IRB 1600, on a finer step). Until 2026-12-22 it took four
+# 0.2 ms steps per drive period, which cost 2.2x the CPU per replay (4.4 s against 2.0 s
+# for run A, one-off); tests/test_replay_plant_step.py bounds what the step changes.
+MAX_PLANT_STEP = 4.032e-3 / 4
+
+
+def plant_steps_per_period(controller_period: float) -> int:
+    """The fewest whole plant steps per controller period with a step <= MAX_PLANT_STEP
+    (4 at the IRB 1600's 4.032 ms, 1 at the KR300's 0.8 ms)."""
+    return max(1, math.ceil(controller_period / MAX_PLANT_STEP - 1e-9))
+
+
 # A replay's safety monitor is a runaway guard (unstable logged gains, an extended model
 # that diverges), not ExtCtrl's: checked every 8th controller sample it stops a runaway
 # within 32 ms on the IRB 1600, and a replay that completes is the same to the bit (the
@@ -61,7 +76,7 @@ def build_replay(run, model, *, station_config=None) -> ReplayDiagram:
     config.camera.occlusion_probability = 0.0
     config.axis = settings.axis
     period = settings.controller_period
-    config.plant_time_step = period / PLANT_STEPS_PER_PERIOD
+    config.plant_time_step = period / plant_steps_per_period(period)
     # The replayed camera samples with the axis computer (then interpolated to the run's
     # camera times): noise-free, it is just the model's tool point. A run without a
     # camera (an imported KR300 recording) needs no tool point: one sample per replay.
@@ -108,8 +123,12 @@ def replay_run(run, model, *, progress=False, station_config=None):
     q = np.column_stack([result.axis[f"q_{i + 1}"][rows] for i in range(n)])
     tau = np.column_stack([result.axis[f"tau_{i + 1}"][rows] for i in range(n)])
     # The link encoders see the links: the plant's joint coordinate plus the motor
-    # encoder's zero error.
-    link = np.column_stack([np.interp(t, result.true_state["t"],
+    # encoder's zero error, read when the motor encoders are. A discrete update at t_k
+    # reads the plant's state after the plant's own step at t_k, x(t_k + h), while the
+    # state logger's record at t_k is x(t_k) (tests/test_replay_plant_step.py): so the
+    # links are taken at t + h, else they lag the encoders by one plant step.
+    h = setup.experiment.station.plant.time_step()
+    link = np.column_stack([np.interp(t + h, result.true_state["t"],
                                       result.true_state[f"q_true_{i + 1}"])
                             + model.joints[i].zero_offset for i in range(n)])
     cam = result.camera
