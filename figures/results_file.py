@@ -37,6 +37,47 @@ def command_line() -> str:
     return " ".join(shlex.quote(a) for a in argv)
 
 
+# The packages whose arithmetic the figures rest on: a figure that moves between two runs
+# of the same code moved with one of these or with the processor (below).
+PACKAGES = ("drake", "numpy", "scipy", "matplotlib", "distributed")
+
+
+def cpu_model() -> str:
+    """The processor's model name (/proc/cpuinfo), or platform.processor() elsewhere.
+    Drake and numpy pick vector kernels by processor, so the last bits of a simulation,
+    and through an encoder's rounding or an optimizer's path more than the last bits,
+    can differ between processors."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def package_versions() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for package in PACKAGES:
+        try:
+            out[package] = version(package)
+        except PackageNotFoundError:
+            out[package] = None
+    return out
+
+
+def machine() -> dict:
+    """What a results file says about where it was measured."""
+    return {"cores": os.cpu_count(), "python": platform.python_version(),
+            "platform": platform.platform(), "cpu": cpu_model(),
+            "packages": package_versions(),
+            # timings depend on what else ran: the 1-minute load when written
+            "load_average": round(os.getloadavg()[0], 2)}
+
+
 def write_results(name: str, results: dict, *, command: str | None = None,
                   folder: Path | None = None) -> Path:
     """Write docs/results/NAME.json atomically with the command and the date inside."""
@@ -48,10 +89,7 @@ def write_results(name: str, results: dict, *, command: str | None = None,
         "name": name,
         "command": command or command_line(),
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "machine": {"cores": os.cpu_count(), "python": platform.python_version(),
-                    "platform": platform.platform(),
-                    # timings depend on what else ran: the 1-minute load when written
-                    "load_average": round(os.getloadavg()[0], 2)},
+        "machine": machine(),
         "results": _finite(results),
     }
     path = Path(folder or RESULTS_DIR) / f"{name}.json"

@@ -141,17 +141,20 @@ def test_one_side_optimum_meets_every_constraint_densely_and_beats_the_guess(par
 
 def test_bfgs_stopped_and_resumed_with_sr1_reaches_the_sr1_minimum(params):
     """Side 4 from the thesis-like bell, where BFGS crawls (the acceleration rows): BFGS
-    alone is not converged in 60 iterations; 20 BFGS iterations resumed with SR1 converge
-    to the minimum SR1 reaches from the start (cost within 1e-6 relative, h within 1e-6
-    m/s), and meet every constraint densely."""
+    alone is not converged in 120 iterations; 20 BFGS iterations resumed with SR1 converge
+    within them to the minimum SR1 reaches from the start (cost within 1e-6 relative, h
+    within 1e-6 m/s), and meet every constraint densely. IPOPT's path depends on the
+    processor's last bits: the resumed solve converged within 60 iterations on the
+    machines of 2026-12-16..21 and needed 81-100 on an AMD EPYC on 2026-12-22 (BFGS alone
+    was not converged at 150 on either)."""
     import dataclasses as dc
 
     def solve(bfgs_iterations):
-        config = dc.replace(FAST, max_iterations=60, bfgs_iterations=bfgs_iterations)
+        config = dc.replace(FAST, max_iterations=120, bfgs_iterations=bfgs_iterations)
         problem = build_side_problem(params, config, 3)
         return solve_side(problem, initial_guesses(config, 1)[0])
 
-    bfgs, switched, sr1 = solve(60), solve(20), solve(0)
+    bfgs, switched, sr1 = solve(120), solve(20), solve(0)  # solve(120): BFGS throughout
     assert not bfgs["converged"] and switched["converged"] and sr1["converged"]
     assert switched["cost"] == pytest.approx(sr1["cost"], rel=1e-6)
     assert switched["cost"] < bfgs["cost"]

@@ -95,3 +95,16 @@ def test_minutes_round_before_splitting():
     assert _minutes(665.6) == "11 min 6 s"
     assert _minutes(59.4) == "0 min 59 s"
     assert _minutes(None) == "–"
+
+
+def test_a_results_file_says_which_processor_and_packages_measured_it(tmp_path):
+    """Figures of the same code moved between two processors (2026-12-22: an encoder
+    count in the square, the multi-start's minima): each file names both."""
+    from importlib.metadata import version
+
+    write_results("probe", {"x": 1.0}, command="probe", folder=tmp_path)
+    machine = read_results("probe", folder=tmp_path)["machine"]
+    assert machine["cpu"] and machine["cpu"] != "unknown"
+    assert machine["packages"]["drake"] == version("drake")
+    assert machine["packages"]["numpy"] == version("numpy")
+    assert set(machine["packages"]) >= {"drake", "numpy", "scipy", "matplotlib", "distributed"}
