@@ -170,6 +170,6 @@ def _drive_estimation(r: dict) -> str:
 RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_seed4": _detection_sweep, "detection_sweep_seed5": _detection_sweep,
              "detection_sweep_seed6": _detection_sweep, "detection_sweep_seed7": _detection_sweep,
-             "detection_sweep_seed8": _detection_sweep,
+             "detection_sweep_seed8": _detection_sweep, "detection_sweep_seed9": _detection_sweep,
              "diagnosis_examples": _diagnosis_examples, "drive_estimation": _drive_estimation,
              **INERTIAL_TABLES}
