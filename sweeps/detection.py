@@ -55,6 +55,19 @@ class DetectionSweepConfig:
     timeout: float = 300.0  # s per case on a worker
 
 
+# Mean wall time of a case by experiment, on 2 workers (seed 9's 300 cases, 2026-12-22):
+# a square's run is its whole 9.8 s motion, the others' 3-4 s.
+EXPECTED_CASE_SECONDS = {"square": 7.5, "sine": 4.7, "circle": 4.3, "constant-velocity": 3.1}
+
+
+def longest_first(cases: list[dict]) -> list[dict]:
+    """The cases in the order they are submitted: longest expected first (the longest-
+    processing-time rule), so a sweep does not end on a long case running alone while the
+    other workers idle. Stable: cases of one experiment keep their order. The order
+    changes no result: each case draws from its own seed."""
+    return sorted(cases, key=lambda c: -EXPECTED_CASE_SECONDS.get(c["experiment"], 0.0))
+
+
 def draw_case(config: DetectionSweepConfig, index: int) -> dict:
     """Case `index` of the sweep (a plain dict: it travels to a Dask worker)."""
     from cornerlab.truths.library import FORMS, NULL, draw_truth
@@ -275,7 +288,7 @@ def run_detection_sweep(config: DetectionSweepConfig, out_dir, *, workers=None, 
     write_text_atomic(settings, json.dumps(described, indent=2) + "\n")
     table = CasesFile(out / "cases.csv")
     done = {r["key"] for r in table.rows()}
-    todo = [c for c in drawn if c["key"] not in done]
+    todo = longest_first([c for c in drawn if c["key"] not in done])
     wall0 = time.perf_counter()
 
     def on_result(outcome):

@@ -16,6 +16,7 @@ from cornerlab.sweeps.detection import (
     CasesFile,
     DetectionSweepConfig,
     draw_case,
+    longest_first,
     run_detection_sweep,
 )
 from cornerlab.truths.library import FORMS, NULL
@@ -45,6 +46,20 @@ def test_cases_are_drawn_from_seed_and_index():
         if c["truth"]["name"] != NULL:
             spec = FORMS[c["truth"]["name"]]
             assert spec.low <= abs(c["truth"]["magnitude"]) <= spec.high
+
+
+def test_cases_are_submitted_longest_first_and_none_is_lost():
+    """Squares (their whole 9.8 s motion) before sines and circles, constant velocity last;
+    within an experiment the drawn order; the same cases, each once."""
+    cases = [draw_case(DetectionSweepConfig(cases=60, seed=9), i) for i in range(60)]
+    ordered = longest_first(cases)
+    assert sorted(c["key"] for c in ordered) == sorted(c["key"] for c in cases)
+    rank = {"square": 0, "sine": 1, "circle": 2, "constant-velocity": 3}
+    ranks = [rank[c["experiment"]] for c in ordered]
+    assert ranks == sorted(ranks) and ranks[0] == 0 and ranks[-1] == 3
+    for experiment in rank:
+        assert ([c["index"] for c in ordered if c["experiment"] == experiment]
+                == [c["index"] for c in cases if c["experiment"] == experiment])
 
 
 def test_naming_rules():
