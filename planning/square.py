@@ -34,16 +34,57 @@ class SquareConfig:
         return [(c[i], (c[i + 1] - c[i]) / self.side) for i in range(len(self.directions))]
 
 
+# Segments searched exactly per point, nearest midpoints first (closest_on_polyline).
+CANDIDATE_SEGMENTS = 32
+
+
 def closest_on_polyline(points, vertices):
     """Closest point of the polyline through vertices (K, 3) to each point (M, 3).
 
     Returns (distance (M,), closest point (M, 3)). The distance is the thesis' path
     error (eq 7.3, "the distance to the orbit"): it does not care *when* the tool
     passes, only how far it is from the nominal path.
+
+    Exact, without trying every segment for every point: a k-d tree (scipy) finds the
+    CANDIDATE_SEGMENTS segments whose midpoints are nearest. Any other segment j is at
+    least |p - m_j| - L_j / 2 >= d_k - max(L) / 2 away (d_k: the farthest candidate's
+    midpoint), so where the best candidate is within that bound it is the closest
+    segment; the points where it is not are searched over every segment. Ties go to the
+    lowest segment index, as in a search over all of them.
     """
+    from scipy.spatial import cKDTree
+
     p = np.atleast_2d(np.asarray(points, float))
     v = np.asarray(vertices, float)
     a, b = v[:-1], v[1:]
+    if len(a) <= CANDIDATE_SEGMENTS:
+        return _closest_on_segments(p, a, b)
+    ab = b - a
+    k = CANDIDATE_SEGMENTS
+    reach, near = cKDTree(0.5 * (a + b)).query(p, k=k)
+    near = np.sort(near, axis=1)  # index order: argmin then breaks ties as the full search
+    best, foot = _closest_of(p, a[near], ab[near])
+    half = 0.5 * np.sqrt(np.einsum("ij,ij->i", ab, ab)).max()
+    unsure = best > reach[:, -1] - half
+    if unsure.any():
+        best[unsure], foot[unsure] = _closest_on_segments(p[unsure], a, b)
+    return best, foot
+
+
+def _closest_of(p, a, ab):
+    """Per point (M, 3), the closest of its own segments a + t ab (each (M, S, 3)):
+    (distance, foot), the first of equals."""
+    ab2 = np.maximum(np.einsum("mkj,mkj->mk", ab, ab), 1e-300)
+    t = np.clip(np.einsum("mkj,mkj->mk", p[:, None, :] - a, ab) / ab2, 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    d = np.linalg.norm(p[:, None, :] - closest, axis=-1)
+    j = d.argmin(axis=1)
+    rows = np.arange(len(j))
+    return d[rows, j], closest[rows, j]
+
+
+def _closest_on_segments(p, a, b):
+    """The closest point of every segment a_i b_i to each point: all segments, in chunks."""
     ab = b - a
     ab2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
     best = np.full(len(p), np.inf)

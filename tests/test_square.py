@@ -22,6 +22,57 @@ def test_distance_to_polyline_closed_form():
     np.testing.assert_allclose(distance_to_polyline([mid, outside], c), [1e-3, 2e-3], atol=1e-15)
 
 
+def _brute_closest(points, vertices):
+    """Every point against every segment, written here: the search the k-d tree prunes."""
+    p, v = np.atleast_2d(points), np.asarray(vertices, float)
+    best, foot = np.full(len(p), np.inf), np.full(p.shape, np.nan)
+    for a, b in zip(v[:-1], v[1:], strict=True):
+        ab = b - a
+        t = np.clip((p - a) @ ab / max(ab @ ab, 1e-300), 0.0, 1.0)
+        q = a + t[:, None] * ab
+        d = np.linalg.norm(p - q, axis=1)
+        closer = d < best  # strict: the first segment of equals, as closest_on_polyline
+        best[closer], foot[closer] = d[closer], q[closer]
+    return best, foot
+
+
+@pytest.mark.parametrize("case", ["circle", "square_with_dwell", "far_points", "zigzag"])
+def test_closest_on_polyline_equals_every_segment_searched(case, monkeypatch):
+    """The k-d tree's pruned search returns the distance and foot of the search over every
+    segment (to 1e-15 m: the two evaluate the same formula in other orders), on a dense
+    circle (the friction validation's orbit), a square that dwells at its corners (repeated
+    vertices, zero-length segments), points far off (where the bound fails and the points
+    are searched over every segment) and a zigzag (nearest midpoint != nearest segment)."""
+    from cornerlab.planning import square as sq
+
+    rng = np.random.default_rng(7)
+    corners = np.array([[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0], [0, 0, 0]], float)
+    dwell = np.vstack([np.vstack([np.repeat(corners[i][None], 60, axis=0),
+                                  np.linspace(corners[i], corners[i + 1], 400, endpoint=False)])
+                       for i in range(4)] + [corners[:1]])
+    th = np.linspace(0.0, 2 * np.pi, 3970)
+    circle = np.c_[0.15 * np.cos(th), 0.15 * np.sin(th), np.full(th.shape, 0.5)]
+    zigzag = np.c_[np.linspace(0, 1, 300), 0.05 * (np.arange(300) % 2), np.zeros(300)]
+    vertices, points = {
+        "circle": (circle, circle + rng.normal(0, 1e-3, circle.shape)),
+        "square_with_dwell": (dwell, dwell + rng.normal(0, 2e-3, dwell.shape)),
+        "far_points": (dwell, rng.uniform(-0.5, 0.6, (300, 3))),
+        "zigzag": (zigzag, rng.uniform(-0.1, 1.1, (1500, 3)) * [1, 0.1, 0.1]),
+    }[case]
+    searched_all = []
+    full = sq._closest_on_segments
+    monkeypatch.setattr(sq, "_closest_on_segments",
+                        lambda p, a, b: searched_all.append(len(p)) or full(p, a, b))
+    d, foot = sq.closest_on_polyline(points, vertices)
+    want_d, want_foot = _brute_closest(points, vertices)
+    np.testing.assert_allclose(d, want_d, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(foot, want_foot, rtol=0, atol=1e-15)
+    if case == "far_points":
+        assert searched_all and 0 < searched_all[0] <= len(points)  # the fallback ran
+    if case == "circle":
+        assert not searched_all  # every point settled by the bound
+
+
 def test_movel_respects_velocity_limits_and_stops_at_corners():
     params = default_robot()
     square = SquareConfig()
