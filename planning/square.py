@@ -84,21 +84,16 @@ def _closest_of(p, a, ab):
 
 
 def _closest_on_segments(p, a, b):
-    """The closest point of every segment a_i b_i to each point: all segments, in chunks."""
+    """The closest point of every segment a_i b_i to each point: all segments, in chunks
+    (the same formula as `_closest_of`, each chunk's points against every segment)."""
     ab = b - a
-    ab2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
     best = np.full(len(p), np.inf)
     foot = np.full(p.shape, np.nan)
     chunk = max(1, 2_000_000 // max(len(a), 1))
     for i in range(0, len(p), chunk):
-        pc = p[i:i + chunk, None, :]  # (m, 1, 3)
-        t = np.clip(np.einsum("mkj,kj->mk", pc - a[None], ab) / ab2, 0.0, 1.0)
-        closest = a[None] + t[..., None] * ab[None]  # (m, K-1, 3)
-        d = np.linalg.norm(pc - closest, axis=-1)
-        j = d.argmin(axis=1)
-        rows = np.arange(len(j))
-        best[i:i + chunk] = d[rows, j]
-        foot[i:i + chunk] = closest[rows, j]
+        m = len(p[i:i + chunk])
+        best[i:i + chunk], foot[i:i + chunk] = _closest_of(
+            p[i:i + chunk], np.broadcast_to(a, (m, *a.shape)), np.broadcast_to(ab, (m, *ab.shape)))
     return best, foot
 
 
