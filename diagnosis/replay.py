@@ -12,20 +12,21 @@ import math
 import numpy as np
 
 CHANNELS = ("encoder", "torque", "camera", "link")
-# The replay's plant step: the station's 1.008 ms (a quarter of the IRB 1600's 4.032 ms
-# controller period, StationConfig.plant_time_step), or the controller period itself when
-# that is shorter. The step resolves the arm's mechanics; the drive keeps its own period.
-# An imported KR300 run's drive steps at 0.8 ms, so its replay steps at 0.8 ms too (a
-# heavier, slower arm than the IRB 1600, on a finer step). Until 2026-12-22 it took four
-# 0.2 ms steps per drive period, which cost 2.2x the CPU per replay (4.4 s against 2.0 s
-# for run A, one-off); tests/test_replay_plant_step.py bounds what the step changes.
-MAX_PLANT_STEP = 4.032e-3 / 4
+# The replay's plant step: the station's (StationConfig.plant_time_step, 1.008 ms: a quarter
+# of the IRB 1600's 4.032 ms controller period), or the controller period itself when that
+# is shorter. The step resolves the arm's mechanics; the drive keeps its own period. An
+# imported KR300 run's drive steps at 0.8 ms, so its replay steps at 0.8 ms too (a heavier,
+# slower arm than the IRB 1600, on a finer step). Until 2026-12-22 it took four 0.2 ms
+# steps per drive period, which cost 2.2x the CPU per replay (4.4 s against 2.0 s for run
+# A, one-off); tests/test_replay_plant_step.py bounds what the step changes.
+def plant_steps_per_period(controller_period: float, max_step: float | None = None) -> int:
+    """The fewest whole plant steps per controller period with a step <= max_step (default
+    the station's plant step: 4 at the IRB 1600's 4.032 ms, 1 at the KR300's 0.8 ms)."""
+    if max_step is None:
+        from cornerlab.diagrams.station import StationConfig
 
-
-def plant_steps_per_period(controller_period: float) -> int:
-    """The fewest whole plant steps per controller period with a step <= MAX_PLANT_STEP
-    (4 at the IRB 1600's 4.032 ms, 1 at the KR300's 0.8 ms)."""
-    return max(1, math.ceil(controller_period / MAX_PLANT_STEP - 1e-9))
+        max_step = StationConfig().plant_time_step
+    return max(1, math.ceil(controller_period / max_step - 1e-9))
 
 
 # A replay's safety monitor is a runaway guard (unstable logged gains, an extended model
@@ -76,7 +77,7 @@ def build_replay(run, model, *, station_config=None) -> ReplayDiagram:
     config.camera.occlusion_probability = 0.0
     config.axis = settings.axis
     period = settings.controller_period
-    config.plant_time_step = period / plant_steps_per_period(period)
+    config.plant_time_step = period / plant_steps_per_period(period, config.plant_time_step)
     # The replayed camera samples with the axis computer (then interpolated to the run's
     # camera times): noise-free, it is just the model's tool point. A run without a
     # camera (an imported KR300 recording) needs no tool point: one sample per replay.

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cornerlab.diagnosis.kuka_study import default_data_dir
-from cornerlab.diagnosis.replay import MAX_PLANT_STEP, plant_steps_per_period
+from cornerlab.diagnosis.replay import plant_steps_per_period
 
 
 def test_an_update_at_t_reads_the_state_after_the_plants_step_at_t():
@@ -65,15 +65,17 @@ def test_the_plant_step_is_the_stations_or_the_drives_period():
     from cornerlab.diagrams.station import StationConfig
     from cornerlab.systems.axis_computer import ABB_SAMPLE_PERIOD
 
-    assert MAX_PLANT_STEP == StationConfig().plant_time_step
+    step = StationConfig().plant_time_step
+    assert step == ABB_SAMPLE_PERIOD / 4
     assert plant_steps_per_period(ABB_SAMPLE_PERIOD) == 4  # the thesis' 1.008 ms
     assert plant_steps_per_period(0.0008) == 1  # the KR300's drive: 0.8 ms
     assert plant_steps_per_period(0.002) == 2  # 1 ms
-    assert plant_steps_per_period(2.5 * MAX_PLANT_STEP) == 3
+    assert plant_steps_per_period(2.5 * step) == 3
+    assert plant_steps_per_period(ABB_SAMPLE_PERIOD, max_step=2.016e-3) == 2  # a coarser station
     for period in (1e-4, 8e-4, 2e-3, 4.032e-3, 1.2e-2):
         k = plant_steps_per_period(period)
-        assert period / k <= MAX_PLANT_STEP * (1 + 1e-9)
-        assert k == 1 or period / (k - 1) > MAX_PLANT_STEP  # the fewest such steps
+        assert period / k <= step * (1 + 1e-9)
+        assert k == 1 or period / (k - 1) > step  # the fewest such steps
 
 
 def test_rigid_replay_links_are_its_encoders(monkeypatch):
@@ -109,7 +111,7 @@ def test_rigid_replay_links_are_its_encoders(monkeypatch):
 
     # One plant step per period: the state log's record is the encoders' reading itself
     # (up to the encoders' quantization).
-    monkeypatch.setattr(rp, "plant_steps_per_period", lambda period: 1)
+    monkeypatch.setattr(rp, "plant_steps_per_period", lambda period, max_step=None: 1)
     coarse = rp.replay_run(run, model)
     np.testing.assert_allclose(coarse.q_link - offsets, coarse.q, atol=half_count + 1e-12,
                                rtol=0)
@@ -133,7 +135,7 @@ def test_kr300_replay_at_its_drives_period_matches_four_steps(tmp_path, monkeypa
     belief = load_belief([run], None)
     assert rp.plant_steps_per_period(0.0008) == 1
     rule = rp.replay_run(run, belief)
-    monkeypatch.setattr(rp, "plant_steps_per_period", lambda period: 4)
+    monkeypatch.setattr(rp, "plant_steps_per_period", lambda period, max_step=None: 4)
     fine = rp.replay_run(run, belief)
     assert rule.complete and fine.complete
     assert np.abs(rule.q - fine.q).max() < 2e-5
