@@ -266,16 +266,38 @@ def test_drive_law_step_is_eq_6_2_with_anti_windup():
     from cornerlab.systems.axis_computer import drive_law_step, velocity_demand
 
     kp, kv, ki = np.array([20.0, 20.0]), np.array([100.0, 100.0]), np.array([50.0, 50.0])
-    u = velocity_demand(kp, np.array([0.01, 0.5]), np.array([0.1, 0.0]),
-                        np.zeros(2), np.array([0.05, 0.0]))
+    q_ref, qd_ref = np.array([0.01, 0.5]), np.array([0.1, 0.0])
+    q, qd = np.zeros(2), np.array([0.05, 0.0])
+    u = velocity_demand(kp, q_ref, qd_ref, q, qd)
     assert np.allclose(u, [20 * 0.01 + 0.05, 20 * 0.5])
-    tau, integral = drive_law_step(u, np.array([1e-3, 1e-3]), T, kv, ki, np.array([1.0, 1.0]),
-                                   np.array([500.0, 500.0]))
+    tau, integral = drive_law_step(kp, q_ref, qd_ref, q, qd, np.array([1e-3, 1e-3]), T, kv, ki,
+                                   np.array([1.0, 1.0]), np.array([500.0, 500.0]))
     i0 = 1e-3 + T * u[0]
     assert tau[0] == pytest.approx(100 * u[0] + 50 * i0 + 1.0, rel=1e-14)
     assert integral[0] == pytest.approx(i0, rel=1e-14)
     # Joint 2 asks 1000+ N m: clipped to the limit and its integral frozen.
     assert tau[1] == 500.0 and integral[1] == 1e-3
+
+
+def test_drive_law_step_joint_by_joint_equals_numpy_elementwise_to_the_bit():
+    """The law runs joint by joint in Python floats; numpy's elementwise arithmetic in
+    the same order gives the same bits, saturated (both signs) or not."""
+    from cornerlab.systems.axis_computer import drive_law_step
+
+    rng = np.random.default_rng(7)
+    m = 4000
+    kp, q_ref, qd_ref, q, qd = (rng.uniform(-1, 1, m) * s for s in (30, 1, 3, 1, 3))
+    integral_prev, kv, ki = rng.normal(0, 1e-2, m), rng.uniform(1, 300, m), rng.uniform(0, 900, m)
+    tau_ff, limit = rng.normal(0, 50, m), rng.uniform(20, 400, m)
+    tau, integral = drive_law_step(kp, q_ref, qd_ref, q, qd, integral_prev, T, kv, ki, tau_ff,
+                                   limit)
+    u = kp * (q_ref - q) + (qd_ref - qd)
+    i_now = integral_prev + T * u
+    t = kv * u + ki * i_now + tau_ff
+    saturated = np.abs(t) > limit
+    assert 0.1 < saturated.mean() < 0.9 and (t[saturated] < 0).any() and (t[saturated] > 0).any()
+    assert np.array_equal(tau, np.clip(t, -limit, limit))
+    assert np.array_equal(integral, np.where(saturated, integral_prev, i_now))
 
 
 def test_the_running_system_does_not_read_the_callers_config():
