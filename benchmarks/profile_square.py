@@ -6,7 +6,12 @@ exclusive timer (time spent in nested callbacks, e.g.
 an input port's Eval that computes an upstream Python output, is charged to the upstream
 system). What is left of the wall time is Drake's compiled code: the MultibodyPlant's
 steps, the Simulator's event dispatch and the loggers. The bare plant stepping the same
-simulated time (benchmarks/run_benchmarks.py) is measured beside it, in the same run.
+simulated time (benchmarks/run_benchmarks.py) is measured beside it, in the same run,
+and so is the framework's floor under the square (`_floor_seconds`): the bare plant, then
+the robot's compiled friction law, then the three Python events the square has at each
+sample doing no work, then its loggers. The square's compiled reference player, state
+split and adders are not in the floor: the square's cost above the floor is its systems'
+Python work and those.
 Times are this process's CPU seconds (time.process_time): the machine is shared, and CPU
 time is what an idle machine would show as wall time; the wall times are recorded too.
 
@@ -22,6 +27,8 @@ import sys
 import time
 from collections import defaultdict
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -109,6 +116,97 @@ def _simulate_square(config):
     return robot, reference, result, time.process_time() - cpu0
 
 
+def _idle_sample_system(state_size, groups, kind, period):
+    """A Python LeafSystem at the sample rate that does no work: each event reads the
+    robot state once (the least I/O a controller, a camera or a monitor has). `groups`:
+    the initial values of its state groups, each a state output port (the square's
+    outputs are state output ports too). kind: "update" (a periodic discrete update
+    that keeps its state) or "publish" (a periodic publish returning Succeeded)."""
+    from pydrake.systems.framework import EventStatus, LeafSystem
+
+    class IdleSampleSystem(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.robot_state = self.DeclareVectorInputPort("robot_state", state_size)
+            for i, initial in enumerate(groups):
+                self.DeclareStateOutputPort(f"state_{i}", self.DeclareDiscreteState(initial))
+            if kind == "update":
+                self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            else:
+                self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+
+        def _update(self, context, discrete_state):
+            self.robot_state.Eval(context)
+            discrete_state.get_mutable_value(0)
+
+        def _publish(self, context):
+            self.robot_state.Eval(context)
+            return EventStatus.Succeeded()
+
+    return IdleSampleSystem()
+
+
+def _floor_seconds(params, station, duration, level):
+    """CPU seconds of the framework's floor under the square at `level` (FLOOR_LEVELS):
+    the bare plant; + the robot's compiled friction law; + the square's three Python
+    events at the sample rate doing no work (the axis computer's update, holding the
+    torque and the log on state output ports; the camera's update; the safety monitor's
+    publish); + the square's loggers at their periods. What the square costs above the
+    last level is its systems' Python work; the last level over the bare plant is the
+    least ratio a design with these Python systems can reach."""
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+    from cornerlab.diagrams.station import resolved_configs
+    from cornerlab.kinematics.dynamics import RobotDynamics
+    from cornerlab.models.robot_plant import add_robot
+    from cornerlab.systems.axis_computer import LOG_FIELDS
+    from cornerlab.systems.robot_friction import friction_effect
+
+    rank = FLOOR_LEVELS.index(level)
+    axis_config, camera_config = resolved_configs(params, station)
+    q0 = [0.0, 1.0592, 0.7031, 0.0, -1.9, 0.0]
+    hold = RobotDynamics.from_params(params).gravity(q0)  # keeps the arm near q0
+    T = axis_config.period
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(station.plant_time_step))
+    robot = add_robot(plant, params)
+    plant.Finalize()
+    n, x = plant.num_positions(), plant.num_multibody_states()
+    if rank >= 1:
+        builder.Connect(friction_effect(builder, plant, robot),
+                        plant.get_applied_generalized_force_input_port())
+    if rank < 2:
+        source = builder.AddSystem(ConstantVectorSource(hold))
+        builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
+    else:
+        axis = _idle_sample_system(x, [hold, np.zeros(len(LOG_FIELDS) * n)], "update", T)
+        camera = _idle_sample_system(x, [np.zeros(4)], "update", camera_config.sample_period)
+        monitor = _idle_sample_system(x, [], "publish", T)
+        for system in (axis, camera, monitor):
+            builder.AddSystem(system)
+            builder.Connect(plant.get_state_output_port(), system.robot_state)
+        builder.Connect(axis.get_output_port(0), plant.get_actuation_input_port())
+        if rank >= 3:
+            LogVectorOutput(axis.get_output_port(1), builder, T)
+            LogVectorOutput(camera.get_output_port(0), builder, camera_config.sample_period)
+            if station.log_plant_state:
+                LogVectorOutput(plant.get_state_output_port(), builder, T)
+    simulator = Simulator(builder.Build())
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), q0)
+    simulator.Initialize()
+    cpu0 = time.process_time()
+    simulator.AdvanceTo(duration)
+    return time.process_time() - cpu0
+
+
+FLOOR_LEVELS = ("bare plant", "+ the robot's friction law (compiled)",
+                "+ the square's Python events at the sample rate, doing no work",
+                "+ the square's loggers")
+
+
 def profile_square(repeats=3):
     """The instrumented square once; the uninstrumented square and the bare plant
     `repeats` times each, interleaved, their minima compared (the machine is shared:
@@ -119,6 +217,7 @@ def profile_square(repeats=3):
 
     config = SquareStudyConfig()
     plain_cpus, plain_walls, bare_cpus, bare_walls = [], [], [], []
+    floor_cpus = defaultdict(list)
     for _ in range(repeats):
         robot, reference, plain, cpu = _simulate_square(config)  # uninstrumented
         plain_cpus.append(cpu)
@@ -127,7 +226,14 @@ def profile_square(repeats=3):
                                         reference.duration)
         bare_cpus.append(cpu)
         bare_walls.append(wall)
+        for level in FLOOR_LEVELS[1:]:
+            floor_cpus[level].append(_floor_seconds(robot, config.station, reference.duration,
+                                                    level))
     plain_cpu, bare_cpu, bare_wall = min(plain_cpus), min(bare_cpus), min(bare_walls)
+    floor_cpus[FLOOR_LEVELS[0]] = bare_cpus
+    floor = [{"level": level, "cpu_seconds": min(floor_cpus[level]),
+              "over_bare_plant": min(floor_cpus[level]) / bare_cpu,
+              "cpu_seconds_runs": floor_cpus[level]} for level in FLOOR_LEVELS]
     timers = ExclusiveTimers()
     undo = instrument(timers)
     try:
@@ -167,6 +273,10 @@ def profile_square(repeats=3):
         "python_share": python / total,
         "load_average_1_5_15_min": list(os.getloadavg()),
         "rows": rows,
+        # The framework's floor under the square (`_floor_seconds`), each level's best
+        # of `repeats`, interleaved with the square's runs.
+        "floor": floor,
+        "square_over_floor_cpu": plain_cpu / floor[-1]["cpu_seconds"],
     }
 
 
@@ -178,6 +288,9 @@ def format_table(results) -> str:
         per_call = "" if r["us_per_call"] is None else f"{r['us_per_call']:.1f}"
         lines.append(f"| {r['callback']} | {calls} | {r['seconds']:.3f} | {per_call} | "
                      f"{r['us_per_plant_step']:.1f} | {100 * r['share']:.0f} % |")
+    lines += ["", "| floor under the square | CPU s | / bare plant |", "|---|---:|---:|"]
+    lines += [f"| {f['level']} | {f['cpu_seconds']:.3f} | {f['over_bare_plant']:.2f} |"
+              for f in results["floor"]]
     lines.append(f"\nsquare {results['square_cpu_seconds_uninstrumented']:.3f} CPU s for "
                  f"{results['simulated_seconds']:.2f} s simulated; bare plant "
                  f"{results['bare_plant_cpu_seconds']:.3f} CPU s "

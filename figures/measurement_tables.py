@@ -56,6 +56,24 @@ def _benchmarks(r: dict) -> str:
     return _table(["measure", "value"], rows)
 
 
+def _profile_square(r: dict) -> str:
+    """benchmarks/profile_square.py: each system's Python per plant step, then the
+    framework's floor under the square (what the square would cost with its Python doing
+    no work)."""
+    rows = [[row["callback"], "" if row["calls"] is None else str(row["calls"]),
+             f"{row['us_per_plant_step']:.1f}", f"{100 * row['share']:.0f} %"]
+            for row in r["rows"]]
+    table = _table(["where the square's CPU goes (one instrumented run)", "calls",
+                    "µs per plant step", "share"], rows)
+    floor = [[f["level"], f"{f['cpu_seconds']:.3f} s", _x(f["over_bare_plant"], 2)]
+             for f in r.get("floor", [])]
+    floor.append(["the square", f"{r['square_cpu_seconds_uninstrumented']:.3f} s",
+                  _x(r["square_over_bare_plant_cpu"], 2)])
+    return (table + "\n\n" + _table(
+        [f"floor under the square, {r['simulated_seconds']:.2f} simulated s (best of "
+         f"{r['repeats']}, CPU)", "CPU", "/ bare plant (goal ≤ 1.5)"], floor))
+
+
 def _rate(value) -> str:
     # One decimal: a rate just under its goal must not round up to it.
     return "–" if _missing(value) else f"{100 * value:.1f} %"
@@ -171,5 +189,6 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_seed4": _detection_sweep, "detection_sweep_seed5": _detection_sweep,
              "detection_sweep_seed6": _detection_sweep, "detection_sweep_seed7": _detection_sweep,
              "detection_sweep_seed8": _detection_sweep, "detection_sweep_seed9": _detection_sweep,
-             "diagnosis_examples": _diagnosis_examples, "drive_estimation": _drive_estimation,
+             "profile_square": _profile_square, "diagnosis_examples": _diagnosis_examples,
+             "drive_estimation": _drive_estimation,
              **INERTIAL_TABLES}
