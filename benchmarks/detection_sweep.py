@@ -56,6 +56,9 @@ def main(argv=None):
                         help="results file docs/results/NAME.json (e.g. detection_sweep_seed2 "
                              "for a sweep of other seeds: cases no rule was set on)")
     args = parser.parse_args(argv)
+    from cornerlab.figures.results_file import code_version
+
+    code_version()  # the commit the sweep starts from is the one its file records
     if not 0 <= args.scaling <= args.cases:
         parser.error(f"--scaling {args.scaling} must lie in [0, --cases {args.cases}]")
 

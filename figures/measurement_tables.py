@@ -124,6 +124,27 @@ def _detection_sweep(r: dict) -> str:
     return table + scale
 
 
+def _pooled_sweeps(r: dict) -> str:
+    """benchmarks/pool_detection_sweeps.py: issue 11's rate goals over several seeds."""
+    seeds = [str(s) for s in r["seeds"]]
+    rows = []
+    for g in r["goals"]:
+        sign = "≥" if g["sense"] == "at least" else "≤"
+        low, high = g["interval_95"]
+        rows.append([g["goal_name"]]
+                    + [_rate(g["per_seed"][s]["rate"]) for s in seeds]
+                    + [f"{g['successes']} / {g['cases']}", _rate(g["rate"]),
+                       f"{_rate(low)} – {_rate(high)}", f"{sign} {100 * g['goal']:.0f} %",
+                       ("yes" if g["met"] else "no") + ", "
+                       + ("with 95 % confidence" if g["met_with_95_confidence"]
+                          else "not with 95 % confidence")])
+    table = _table(["goal"] + [f"seed {s}" for s in seeds]
+                   + ["pooled", "rate", "95 % interval", "goal", "met"], rows)
+    walls = ", ".join(f"seed {s} {_s(r['wall_seconds'][s], 0)}" for s in seeds)
+    return table + (f"\n\nWall time of each seed's {r['cases'][seeds[0]]} cases on 2 workers "
+                    f"(goal ≤ 900 s): {walls}.")
+
+
 def _cause(c: dict) -> str:
     joint = f" joint {c['joint']}" if c.get("joint") else ""
     params = ", ".join(f"{k} = {v:.4g} ± {c['uncertainty'].get(k, float('nan')):.2g}"

@@ -1,17 +1,19 @@
 """Committed results files: `docs/results/NAME.json`, written by the command that measured them.
 
-Each file holds `{"name", "command", "date", "machine", "results"}`; README's tables are
+Each file holds `{"name", "command", "date", "machine", "code", "results"}`; README's tables are
 generated from these files (never hand-copied), and a test checks that they agree.
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import json
 import math
 import os
 import platform
 import shlex
+import subprocess
 import sys
 from pathlib import Path
 
@@ -78,6 +80,37 @@ def machine() -> dict:
             "load_average": round(os.getloadavg()[0], 2)}
 
 
+# What the code is besides the files measurements write: a change there is a change of
+# the measured code.
+WRITTEN_BY_MEASUREMENTS = ("docs", "README.md")
+
+
+@functools.cache
+def code_version() -> dict | None:
+    """`code_version_of` this package's checkout, taken at the first call: a long
+    measurement calls it when it starts (a commit made while it runs is not its code)."""
+    return code_version_of(RESULTS_DIR.parent.parent)
+
+
+def code_version_of(root: Path) -> dict | None:
+    """{"commit": the git commit of the checkout at `root`, "modified": whether a tracked
+    file outside WRITTEN_BY_MEASUREMENTS differs from it}; None where `root` is not the
+    top of a git checkout (an installed wheel, even one in a venv inside a checkout)."""
+    def git(*args):
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True,
+                              text=True, timeout=30, check=True).stdout
+
+    try:
+        if Path(git("rev-parse", "--show-toplevel").strip()).resolve() != Path(root).resolve():
+            return None
+        commit = git("rev-parse", "HEAD").strip()
+        changed = git("status", "--porcelain", "--untracked-files=no", "--", ".",
+                      *(f":!{path}" for path in WRITTEN_BY_MEASUREMENTS))
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {"commit": commit, "modified": bool(changed.strip())}
+
+
 def write_results(name: str, results: dict, *, command: str | None = None,
                   folder: Path | None = None) -> Path:
     """Write docs/results/NAME.json atomically with the command and the date inside."""
@@ -90,6 +123,7 @@ def write_results(name: str, results: dict, *, command: str | None = None,
         "command": command or command_line(),
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": machine(),
+        "code": code_version(),
         "results": _finite(results),
     }
     path = Path(folder or RESULTS_DIR) / f"{name}.json"

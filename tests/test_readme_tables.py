@@ -108,3 +108,36 @@ def test_a_results_file_says_which_processor_and_packages_measured_it(tmp_path):
     assert machine["packages"]["drake"] == version("drake")
     assert machine["packages"]["numpy"] == version("numpy")
     assert set(machine["packages"]) >= {"drake", "numpy", "scipy", "matplotlib", "distributed"}
+
+
+def test_a_results_file_says_which_commit_measured_it_and_whether_its_code_was_modified(
+        tmp_path):
+    """A change under docs/ or to README.md is what measurements write, not code."""
+    import subprocess
+
+    from cornerlab.figures.results_file import code_version, code_version_of
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), "-c", "user.name=t", "-c",
+                        "user.email=t@example.com", *args], check=True, capture_output=True)
+
+    assert code_version_of(tmp_path) is None  # not a checkout
+    git("init", "-q")
+    (tmp_path / "docs").mkdir()
+    for name in ("law.py", "README.md", "docs/figure.json"):
+        (tmp_path / name).write_text("a\n")
+    git("add", ".")
+    git("commit", "-q", "-m", "one")
+    head = subprocess.run(["git", "-C", str(tmp_path), "rev-parse", "HEAD"], check=True,
+                          capture_output=True, text=True).stdout.strip()
+    assert code_version_of(tmp_path) == {"commit": head, "modified": False}
+    (tmp_path / "README.md").write_text("b\n")
+    (tmp_path / "docs" / "figure.json").write_text("b\n")
+    (tmp_path / "new_untracked.py").write_text("b\n")
+    assert code_version_of(tmp_path) == {"commit": head, "modified": False}
+    (tmp_path / "law.py").write_text("b\n")
+    assert code_version_of(tmp_path) == {"commit": head, "modified": True}
+    (tmp_path / "inner").mkdir()
+    assert code_version_of(tmp_path / "inner") is None  # inside someone else's checkout
+    write_results("probe", {"x": 1.0}, command="probe", folder=tmp_path)
+    assert read_results("probe", folder=tmp_path)["code"] == code_version()
