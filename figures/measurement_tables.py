@@ -211,5 +211,5 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_seed6": _detection_sweep, "detection_sweep_seed7": _detection_sweep,
              "detection_sweep_seed8": _detection_sweep, "detection_sweep_seed9": _detection_sweep,
              "profile_square": _profile_square, "diagnosis_examples": _diagnosis_examples,
-             "drive_estimation": _drive_estimation,
+             "drive_estimation": _drive_estimation, "detection_sweep_pooled": _pooled_sweeps,
              **INERTIAL_TABLES}
