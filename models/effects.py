@@ -26,6 +26,9 @@ class TransmissionParams:
     damping: float = 0.0  # N m s/rad, joint side
     backlash: float = 0.0  # rad, total width of the dead zone
     stiffest: bool = False  # the stiffest gear the step allows (stiffness must be 0)
+    # A stiffest gear's share of its joint's omega-h limit (0: the drivetrain's
+    # STIFFEST_MARGIN); capped at STIFFEST_GEAR_CAP either way.
+    stiffest_margin: float = 0.0
 
 
 @dc.dataclass

@@ -194,6 +194,9 @@ def resolve_transmissions(robot_params, transmissions, time_step,
         if t.stiffest and t.stiffness > 0:
             raise ValueError(f"transmission of joint {t.joint}: stiffest and stiffness "
                              f"{t.stiffness} N m/rad given together; give one")
+        if not 0.0 <= t.stiffest_margin <= 1.0:  # (used only with stiffest)
+            raise ValueError(f"transmission of joint {t.joint}: stiffest_margin must be in "
+                             f"[0, 1], got {t.stiffest_margin}")
         jp = robot_params.joints[t.joint - 1]
         if jp.rotor_inertia <= 0:
             raise ValueError(
@@ -209,8 +212,8 @@ def resolve_transmissions(robot_params, transmissions, time_step,
         j_m = jp.gear_ratio**2 * jp.rotor_inertia
         j_l = float(j_link_min[t.joint - 1])
         if t.stiffest:
-            k = min(STIFFEST_GEAR_CAP,
-                    STIFFEST_MARGIN * (MAX_OMEGA_H / h) ** 2 * min(j_m, j_l))
+            margin = t.stiffest_margin or STIFFEST_MARGIN
+            k = min(STIFFEST_GEAR_CAP, margin * (MAX_OMEGA_H / h) ** 2 * min(j_m, j_l))
         else:
             k = t.stiffness if t.stiffness > 0 else float(default_stiffness)
         d = t.damping if t.damping > 0 else 2.0 * DEFAULT_MOTOR_DAMPING_RATIO * np.sqrt(k * j_m)

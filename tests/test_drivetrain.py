@@ -81,6 +81,31 @@ def test_stiffest_gear_is_its_joints_stability_limit_times_the_margin():
         make_drivetrain(PARAMS, [TransmissionParams(joint=1, stiffness=1e5, stiffest=True)], H)
 
 
+
+def test_a_stiffest_gears_own_margin_replaces_the_default_and_is_checked():
+    """stiffest_margin m: stiffness = min(cap, m (MAX_OMEGA_H / h)^2 min(J_m, J_link_min)),
+    resolved for the model at hand: with lighter outer links joint 1's link side is
+    lighter, its limit drops and so does the gear at the same margin."""
+    gear = TransmissionParams(joint=1, backlash=1e-3, stiffest=True, stiffest_margin=0.95)
+    alone = make_drivetrain(PARAMS, [gear], H).resolved[0]
+    limit = (MAX_OMEGA_H / H) ** 2 * min(alone.motor_inertia, alone.link_inertia_min)
+    assert alone.stiffness == pytest.approx(min(STIFFEST_GEAR_CAP, 0.95 * limit), rel=1e-12)
+    assert alone.stiffness == STIFFEST_GEAR_CAP  # axis 1 of the IRB 1600: capped (7.1e5)
+    light = PARAMS.copy()
+    for link in light.links[1:]:
+        link.mass *= 0.2
+        link.inertia = [0.2 * x for x in link.inertia]
+    lighter = make_drivetrain(light, [gear], H).resolved[0]
+    limit_light = (MAX_OMEGA_H / H) ** 2 * min(lighter.motor_inertia, lighter.link_inertia_min)
+    assert 0.95 * limit_light < STIFFEST_GEAR_CAP
+    assert lighter.stiffness == pytest.approx(0.95 * limit_light, rel=1e-12)
+    assert max(lighter.motor_omega_h, lighter.link_omega_h) == pytest.approx(
+        np.sqrt(0.95) * MAX_OMEGA_H, rel=1e-12)
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="joint 1: stiffest_margin must be in"):
+            make_drivetrain(PARAMS, [TransmissionParams(
+                joint=1, backlash=1e-3, stiffest=True, stiffest_margin=bad)], H)
+
 @pytest.mark.parametrize("transmission, words", [
     (TransmissionParams(joint=6, backlash=1e-3), "joint 6"),  # 2e-4 kg m^2 flange on 1e5
     (TransmissionParams(joint=3, stiffness=1e6), "joint 3"),
