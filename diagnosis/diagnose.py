@@ -102,6 +102,7 @@ class CoreResult:
     rejected: list  # {effect, joint, reason}
     logs: dict
     nominal_res: list
+    gap_gears: dict = dc.field(default_factory=dict)  # {key: record} (diagnosis/gap_gear.py)
 
 
 def fit_causes(signals, belief, axis_config, selection):
@@ -167,16 +168,22 @@ def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=Non
     its fractional dead time. refine: a cause the replay rejects at its linear values is
     refined by replay and verified again (diagnosis/refinement.py)."""
     from cornerlab.diagnosis.drive_estimation import fractional_delay
+    from cornerlab.diagnosis.gap_gear import choose_gap_gears, replay_time_step
 
     replay_all = _replayer(runs, signals)
     if nominal_res is None:
         nominal_res = replay_all(belief)
-    excluded, dropped_before = set(), []
+    excluded, dropped_before, gap_gears = set(), [], {}
     for _round in range(1 + SELECTION_ROUNDS_AFTER_REJECTION):
         round_selection = dc.replace(selection, exclude=frozenset(excluded))
         fitted, logs, aliases, rejected = fit_causes(signals, belief, axis_config,
                                                      round_selection)
         fitted = fractional_delay(fitted, drive, axis_config)
+        # A gap's gear stiffness (a nuisance) chosen on the fitting rows' fast band.
+        fitted, round_gears = choose_gap_gears(signals, belief, fitted, replay_all,
+                                               replay_time_step(runs[0]),
+                                               axis_config.computation_delay_samples)
+        gap_gears.update(round_gears)
         rejected = [{"effect": r["candidate"].effect, "joint": r["candidate"].joint,
                      "channel": r["candidate"].channel, "reason": r["reason"]}
                     for r in rejected]
@@ -206,7 +213,9 @@ def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=Non
         if f.candidate.key not in kept_keys:
             rejected.append({"effect": f.candidate.effect, "joint": f.candidate.joint,
                              "channel": f.candidate.channel, "reason": reason})
-    return CoreResult(verified.kept, verified, aliases, rejected, logs, nominal_res)
+    return CoreResult(verified.kept, verified, aliases, rejected, logs, nominal_res,
+                      {f.candidate.key: gap_gears[f.candidate.key] for f in verified.kept
+                       if f.candidate.key in gap_gears})
 
 
 def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, verification,
@@ -444,15 +453,22 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
         refined = cand.describe(f.params)
         linear = (cand.describe(linear_params[cand.key]) if cand.key in linear_params
                   else refined)
+        uncertainty = _uncertainty(cand.describe, f.params, f.stderr)
+        gear = core.gap_gears.get(cand.key)
+        if gear is not None:  # the gear's unknown stiffness, in quadrature (gap_gear.py)
+            gear["width_sigma_statistical_rad"] = uncertainty["backlash"]
+            uncertainty["backlash"] = float(np.hypot(uncertainty["backlash"],
+                                                     gear["width_sigma_from_gear_rad"]))
         causes.append({
             "effect": cand.effect, "joint": cand.joint, "channel": cand.channel,
             "shows_in": shows_in(cand.effect, cand.channel),
             "parameters": refined, "parameters_linear": linear,
             "refined": cand.key in linear_params,
-            "uncertainty": _uncertainty(cand.describe, f.params, f.stderr),
+            "uncertainty": uncertainty,
             "contribution": core.verified.contribution.get(cand.key, {}),
             "bic_drop": f.bic_drop, "selection_gain": f.holdout_gain,
             "text": entry(cand.effect).text,
+            **({"gap_gear": gear} if gear is not None else {}),
         })
     for r in rattles:
         causes.append({

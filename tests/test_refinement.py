@@ -102,7 +102,8 @@ def test_wide_dead_zone_comes_out_within_two_sigma(tmp_path):
     """A 3 mrad dead zone on axis 1 (sine, drawn seed): named, and after the refinement
     within 2 sigma of the hidden width. The replay puts the gap on the stiffest gear the
     step allows (as the lab twin does): on the drivetrain's default 1e5 N m/rad gear the
-    elastic deflection made the replay take the gap for 2.78 mrad (-7 %)."""
+    elastic deflection made the replay take the gap for 2.78 mrad (-7 %). The gear's
+    stiffness is a nuisance (diagnosis/gap_gear.py): the sigma holds its share."""
     seed = int(np.random.default_rng(93).integers(10_000))
     hidden = draw_effect("backlash", np.random.default_rng(seed), joint=1, magnitude=3e-3)
     run = make_lab_data("sine", [hidden], tmp_path / "lab", seed=seed,
