@@ -162,11 +162,12 @@ def _replayer(runs, signals):
 
 
 def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=None,
-                  verification=None, drive=None, refine=False) -> CoreResult:
+                  verification=None, drive=None, refine=False, gap_gear=None) -> CoreResult:
     """Fit, select and verify on these runs' fit and select rows (scored by the caller).
     drive: the runs' drive estimate (diagnosis/drive_estimation.py): a named delay takes
     its fractional dead time. refine: a cause the replay rejects at its linear values is
-    refined by replay and verified again (diagnosis/refinement.py)."""
+    refined by replay and verified again (diagnosis/refinement.py). gap_gear: how a
+    fitted gap's gear is chosen (diagnosis/gap_gear.GapGearConfig)."""
     from cornerlab.diagnosis.drive_estimation import fractional_delay
     from cornerlab.diagnosis.gap_gear import choose_gap_gears, replay_time_step
 
@@ -182,7 +183,8 @@ def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=Non
         # A gap's gear stiffness (a nuisance) chosen on the fitting rows' fast band.
         fitted, round_gears = choose_gap_gears(signals, belief, fitted, replay_all,
                                                replay_time_step(runs[0]),
-                                               axis_config.computation_delay_samples)
+                                               axis_config.computation_delay_samples,
+                                               gap_gear)
         gap_gears.update(round_gears)
         rejected = [{"effect": r["candidate"].effect, "joint": r["candidate"].joint,
                      "channel": r["candidate"].channel, "reason": r["reason"]}
@@ -349,13 +351,15 @@ def _verify(runs, signals, belief, fitted, nominal_res, replay_all, verification
 
 
 def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progress=True,
-             selection: SelectionConfig | None = None, plots=True, refine=False):
+             selection: SelectionConfig | None = None, plots=True, refine=False,
+             gap_gear=None):
     """The whole diagnosis. Returns the report dict (and writes it when out_dir is given).
 
     holdout_fraction: the scored part of each run (default 0.3 with one run; with several
     runs the left-out runs score and every run is fitted and selected on whole).
     refine: the named causes' parameters refined together by replay
-    (diagnosis/refinement.py); the linear values stay in parameters_linear."""
+    (diagnosis/refinement.py); the linear values stay in parameters_linear.
+    gap_gear: diagnosis/gap_gear.GapGearConfig (default: its defaults)."""
     from cornerlab.diagnosis.catalog import entry, shows_in
     from cornerlab.diagnosis.drive_estimation import (
         drive_report,
@@ -402,7 +406,7 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
     nominal_res = replay_all(belief)
     steps.update(1)
     core = diagnose_core(runs, signals, belief, axis_config, selection, nominal_res,
-                         drive=drive, refine=refine)
+                         drive=drive, refine=refine, gap_gear=gap_gear)
     extended, extended_res = core.verified.model, core.verified.residuals
     linear_params, refinement = {}, None
     if refine and core.kept:
@@ -428,7 +432,8 @@ def diagnose(run_dirs, out_dir=None, *, model=None, holdout_fraction=None, progr
             others = [k for k in range(len(runs)) if k != i]
             sub = diagnose_core([runs[k] for k in others], [signals[k] for k in others],
                                 belief, axis_config, selection,
-                                [nominal_res[k] for k in others], drive=drive)
+                                [nominal_res[k] for k in others], drive=drive,
+                                gap_gear=gap_gear)
             left_out = _replayer([run], [sig])(sub.verified.model)
             nom = pooled_rms([nominal_res[i]], [sig], "all")
             ext = pooled_rms(left_out, [sig], "all")

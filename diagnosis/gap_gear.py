@@ -42,7 +42,8 @@ class GapGearConfig:
     # coupled gears' spectral-radius check.
     stiff_margin: float = 0.95
     # The fast band's RMS must drop by this share: the two gears' replays of a run that
-    # rattles on neither differ by ~1 % (sensor noise dominates the band).
+    # rattles on neither differ by ~1 % (sensor noise dominates the band). 1.0 never
+    # moves a gap (the catalog's gear only: benchmarks/gap_gear_scan.py's comparison).
     min_reduction: float = 0.15
 
 
