@@ -145,6 +145,44 @@ def _pooled_sweeps(r: dict) -> str:
                     f"(goal ≤ 900 s): {walls}.")
 
 
+def _gap_gear_scan(r: dict) -> str:
+    """benchmarks/gap_gear_scan.py: a sweep case's gap replayed on gears of several
+    stiffnesses, and the gap cases of fresh sweeps with and without the gear choice."""
+    def stiffness(k):
+        return f"{k:,.0f}".replace(",", " ")
+
+    h = r["hidden"]
+    rows = [[row["form"], stiffness(row["stiffness_n_m_per_rad"]),
+             f"{row['fast_band_fit_rms_n_m']:.3g}", f"{row['fast_band_all_rms_n_m']:.3g}"]
+            for row in r["replays"]]
+    rows.append(["no gap (the belief)", "–", f"{r['nominal_fast_band_fit_rms_n_m']:.3g}", "–"])
+    table = _table([f"seed {r['seed']} case {r['case']} ({r['experiment']}): hidden "
+                    f"{h['width_rad'] * 1e3:.3f} mrad gap on joint {h['joint']}, gear "
+                    f"{stiffness(h['stiffness_n_m_per_rad'])} N m/rad; replayed on",
+                    "gear (N m/rad)", f"torque above {r['cutoff_hz']:g} Hz, fitting rows "
+                    "(N m RMS)", "all rows (N m RMS)"], rows)
+    named = "; ".join(
+        f"`{c['effect']}`" + (f" joint {c['joint']}" if c.get("joint") else "")
+        + (f" on the {stiffness(c['gap_gear']['chosen_n_m_per_rad'])} N m/rad gear"
+           if c.get("gap_gear") else "") for c in r["diagnosis"]) or "nothing"
+    z = r["width_error_in_sigma"]
+    text = table + (f"\n\nThe case's diagnosis names {named}"
+                    + (f"; the width is {z:+.1f}σ from the hidden one." if z is not None
+                       else "."))
+    g = r.get("gear_choice")
+    if g:
+        seeds = ", ".join(str(s) for s in g["seeds"])
+        rows = [[label, f"{g[key]['detected']} / {g['gap_cases'] - len(g['failed'])}",
+                 f"{g[key]['within_2_sigma']} / {g[key]['calibrated']}"]
+                for key, label in (("with_choice", "the gear chosen (the sweep's diagnosis)"),
+                                   ("catalog_gear", "the catalog's gear only"))]
+        text += ("\n\n" + _table([f"the {g['gap_cases']} gap cases of seeds {seeds}",
+                                   "named, right joint", "widths within 2σ"], rows)
+                 + f"\n\nThe gear moved in {g['gear_moved']} of them; the verdict changed "
+                   f"in {g['verdict_changed']}"
+                 + (f"; {len(g['failed'])} failed" if g["failed"] else "") + ".")
+    return text
+
 def _cause(c: dict) -> str:
     joint = f" joint {c['joint']}" if c.get("joint") else ""
     params = ", ".join(f"{k} = {v:.4g} ± {c['uncertainty'].get(k, float('nan')):.2g}"
@@ -212,4 +250,5 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_seed8": _detection_sweep, "detection_sweep_seed9": _detection_sweep,
              "profile_square": _profile_square, "diagnosis_examples": _diagnosis_examples,
              "drive_estimation": _drive_estimation, "detection_sweep_pooled": _pooled_sweeps,
+             "detection_sweep_pooled_13_15": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
              **INERTIAL_TABLES}
