@@ -176,8 +176,11 @@ def test_lost_motion_hysteresis_width():
     assert np.all(gap[after][moved >= b] == pytest.approx(-b / 2, abs=1e-12))
 
 
-def test_stiffening_gear_statics_and_time_constant():
-    k1, tau_s, d = 2e4, 150.0, 60.0
+def test_stiffening_gear_statics_and_step_response():
+    """Statics against brentq; a small torque step on the motor with the link held is the
+    damped oscillator J_m x'' + d x' + k1 x = tau in closed form (within 1 % of tau/k1:
+    backward Euler at h = 1e-5 s, omega h = 7e-4)."""
+    k1, tau_s, j_m, zeta = 2e4, 150.0, 4.5, 0.1
     k3 = k1**3 / (3 * tau_s**2)
     x = gears.stiffening_gear_deflection(300.0, k1, k3)
     assert k1 * x + k3 * x**3 == pytest.approx(300.0, rel=1e-10)
@@ -185,17 +188,61 @@ def test_stiffening_gear_statics_and_time_constant():
 
     assert x == pytest.approx(brentq(lambda y: k1 * y + k3 * y**3 - 300.0, 0, 1), rel=1e-10)
     assert x < 300.0 / k1  # it stiffens
-    # A small torque step: first-order lag with time constant d / k1 (linear region).
-    h = 1e-5
-    system = gears.StiffeningGear(N, 1, k1, k3, d, h)
+    d = 2 * zeta * math.sqrt(k1 * j_m)
+    omega = math.sqrt(k1 / j_m)
+    omega_d = omega * math.sqrt(1 - zeta**2)
+    h, tau = 1e-5, 2.0  # 0.1 mrad: k3 x^2 is 6e-5 of k1
+    t = np.arange(1, int(0.2 / h) + 1) * h
+    state, xs = (0.0, 0.0), []
+    for _ in t:
+        state = gears.stiffening_gear_step(*state, 0.0, tau, k1, k3, d, j_m, h)
+        xs.append(state[0])
+    closed = tau / k1 * (1 - np.exp(-zeta * omega * t) * (
+        np.cos(omega_d * t) + zeta / math.sqrt(1 - zeta**2) * np.sin(omega_d * t)))
+    np.testing.assert_allclose(xs, closed, atol=0.01 * tau / k1)
+    assert max(xs) > 1.5 * tau / k1  # it overshoots: the motor's inertia is there
+
+
+def test_stiffening_gear_system_steps_the_law_and_drives_the_link():
+    k1, k3, d, j_m, x0 = 2e4, 1e8, 60.0, 4.5, 1e-3
+    system = gears.StiffeningGear(N, 2, k1, k3, d, j_m, H, x0)
     context = system.CreateDefaultContext()
-    tau = np.zeros(N)
-    tau[0] = 2.0
-    system.torque.FixValue(context, tau)
-    steps = int(round(d / k1 / h))
-    _step_filter(system, context, np.zeros(steps), port=system.position)
-    x_tau = context.get_discrete_state().get_value()[0]
-    assert x_tau == pytest.approx((1 - math.exp(-1)) * 2.0 / k1, rel=0.01)
+    state = np.zeros(2 * N)
+    state[1], state[N + 1] = 0.3, 0.05  # link 2's angle and velocity
+    system.robot_state.FixValue(context, state)
+    command = np.arange(1.0, N + 1)
+    system.torque.FixValue(context, command)
+    x, v_m = x0, 0.0
+    for _ in range(50):
+        x, v_m = gears.stiffening_gear_step(x, v_m, 0.05, command[1], k1, k3, d, j_m, H)
+        context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context).value())
+    np.testing.assert_allclose(context.get_discrete_state().get_value(), [x, v_m], rtol=1e-12)
+    encoder = system.output.Eval(context)
+    assert encoder[1] == pytest.approx(0.3 + x - x0, rel=1e-12)
+    actuation = system.actuation.Eval(context)
+    assert actuation[1] == pytest.approx(k1 * x + k3 * x**3 + d * (v_m - 0.05), rel=1e-12)
+    np.testing.assert_array_equal(np.delete(actuation, 1), np.delete(command, 1))
+    with pytest.raises(ValueError, match="motor inertia > 0"):
+        gears.StiffeningGear(N, 2, k1, k3, d, 0.0, H)
+
+
+def test_a_soft_stiffening_gear_on_axis_2_runs_stably(tmp_path):
+    """Seed 13's case 89 (k1 = 1.73e4 N m/rad on joint 2, a sine) stopped with joint 2's
+    tracking error over 0.05 rad at 1.5 s before the gear had the motor's inertia."""
+    import json
+
+    from cornerlab.diagnosis.experiments import ExperimentConfig
+    from cornerlab.sweeps.detection import DetectionSweepConfig, draw_case
+    from cornerlab.truths.twin import make_truth_run
+
+    case = draw_case(DetectionSweepConfig(seed=13), 89)
+    truth = library.Truth.from_json(case["truth"])
+    assert (truth.name, truth.joint) == ("stiffening_gear", 2)
+    assert truth.magnitude == pytest.approx(1.73e4, rel=0.01)
+    make_truth_run(case["experiment"], truth, tmp_path, seed=case["seed"],
+                   experiment_config=ExperimentConfig(duration=3.0), overwrite=True)
+    sealed = json.loads((tmp_path / "truth.sealed.json").read_text())
+    assert sealed["complete"], sealed.get("stop_reason")
 
 
 def test_encoder_quantization_and_eccentricity():

@@ -1,16 +1,21 @@
 r"""Gear truths between the link (the plant's joint) and the motor encoder.
 
-Both sit in the station's `encoder_chain` (diagrams/station.py): the plant's joint is the
-link, and what the motor encoder reports is the link plus the gear's state.
+The plant's joint is the link; what the motor encoder reports is the link plus the gear's
+state (the station's `encoder_chain`, diagrams/station.py).
 
   LostMotion        motor = link + s,  s = clip(s + dq_link, -b/2, b/2)
                     lost motion on a rigid joint: the gap closes by the direction of
                     motion (a play operator), not by the sign of the gear torque as in
                     the catalog's dead zone;
-  StiffeningGear    motor - link = x,  d x' = tau - k1 x - k3 x^3
-                    an elastic gear that stiffens with load (cubic) and has damping
-                    (a Kelvin-Voigt element carrying the drive's torque; the motor's
-                    own inertia torque J_m x'' is left out: x is below a milliradian).
+  StiffeningGear    J_m v_m' = tau - tau_g,  x' = v_m - v_link,
+                    tau_g = k1 x + k3 x^3 + d (v_m - v_link) drives the link
+                    an elastic gear that stiffens with load (cubic) and has damping,
+                    between the motor's own inertia (which the plant's joint then does
+                    not carry) and the link: it sits in the encoder chain and in the
+                    actuation chain. Without the motor's inertia the drive's velocity
+                    loop would see x' = tau / d at once, a loop of gain Kv' / d with the
+                    drive's dead time: on axis 2 (Kv' = 210 N m s/rad against d = 30-120)
+                    it went unstable in 12 of 14 detection-sweep cases of seeds 13-15.
 """
 
 import numpy as np
@@ -57,11 +62,15 @@ class LostMotion(LeafSystem):
             [self.gap(context), self.input.Eval(context)[self.j]])
 
 
-def stiffening_gear_step(x, tau, k1, k3, damping, h):
-    """x after h s of d x' = tau - k1 x - k3 x^3 (one Newton step of backward Euler:
-    stable for any h, exact in the steady state)."""
-    residual = tau - k1 * x - k3 * x**3
-    return x + h * residual / (damping + h * (k1 + 3.0 * k3 * x * x))
+def stiffening_gear_step(x, v_m, v_link, tau, k1, k3, damping, motor_inertia, h):
+    """(x, v_m) after h s of J_m v_m' = tau - k1 x - k3 x^3 - d (v_m - v_link),
+    x' = v_m - v_link, the link's velocity held: backward Euler with the spring
+    linearized at x (one Newton step: stable for any h, exact in the steady state)."""
+    stiffness = k1 + 3.0 * k3 * x * x
+    spring = k1 * x + k3 * x**3
+    v_next = ((v_m + h / motor_inertia * (tau - spring + (damping + h * stiffness) * v_link))
+              / (1.0 + h / motor_inertia * (damping + h * stiffness)))
+    return x + h * (v_next - v_link), v_next
 
 
 def stiffening_gear_deflection(tau, k1, k3):
@@ -74,44 +83,67 @@ def stiffening_gear_deflection(tau, k1, k3):
 
 
 class StiffeningGear(LeafSystem):
-    """An elastic gear with cubic stiffening and damping on one joint.
+    """An elastic gear with cubic stiffening and damping between motor and link, one joint.
 
-    inputs position (n), torque (n, the drive's command, joint side); output
-    motor_position (n: position + x - x0 on the joint). The plant's coordinate is the
-    link's angle plus the rest deflection x0 (the robot file's zero_offset less x0,
-    `realize` in truths/library.py), so a robot at rest carrying tau0 starts in
-    equilibrium with its encoder at the plant's coordinate, and encoder - link = x.
-    Ranges: k1 = 1.5e4-4e4 N m/rad
-    (the IRB 1600's axes 2-3 at their first resonance of 8-15 Hz with the arm's inertia);
-    k3 = k1^3 / (3 tau_s^2), the stiffness doubling at tau_s = 150 N m (RV / harmonic
-    reducers are 2-3x stiffer at rated load than near zero); damping ratio 0.05-0.2.
+    inputs robot_state (2n, the plant's: the links), torque (n, the drive's command,
+    joint side); outputs motor_position (n: the links, with position + x - x0 on the
+    joint) and actuation (n: the command, with the gear torque tau_g on the joint, for
+    the plant). State [x, v_m], stepped every `period` (the plant's step) with the
+    plant's state of the step before (an explicit coupling, as in systems/drivetrain.py).
+    The plant's coordinate is the link's angle plus the rest deflection x0 (the robot
+    file's zero_offset less x0, `realize` in truths/library.py), so a robot at rest
+    carrying tau0 starts in equilibrium with its encoder at the plant's coordinate, and
+    encoder - link = x. Ranges: k1 = 1.5e4-4e4 N m/rad (the IRB 1600's axes 2-3 at
+    their first resonance of 8-15 Hz with the arm's inertia); k3 = k1^3 / (3 tau_s^2),
+    the stiffness doubling at tau_s = 150 N m (RV / harmonic reducers are 2-3x stiffer
+    at rated load than near zero); damping ratio 0.05-0.2 on the motor's inertia
+    J_m = N^2 J_rotor.
     """
 
-    def __init__(self, n, joint, k1, k3, damping, period, rest_deflection=0.0):
+    def __init__(self, n, joint, k1, k3, damping, motor_inertia, period, rest_deflection=0.0):
         super().__init__()
-        if not (k1 > 0 and k3 >= 0 and damping > 0):
-            raise ValueError(f"stiffening gear: needs k1 > 0, k3 >= 0, damping > 0 (got {k1}, "
-                             f"{k3}, {damping})")
+        if not (k1 > 0 and k3 >= 0 and damping > 0 and motor_inertia > 0):
+            raise ValueError(f"stiffening gear: needs k1 > 0, k3 >= 0, damping > 0, motor "
+                             f"inertia > 0 (got {k1}, {k3}, {damping}, {motor_inertia})")
         self.n, self.j = int(n), _joint_index(joint, n, "stiffening gear")
         self.k1, self.k3, self.damping, self.h = float(k1), float(k3), float(damping), float(
             period)
-        self.position = self.DeclareVectorInputPort("position", self.n)
+        self.motor_inertia = float(motor_inertia)
+        self.robot_state = self.DeclareVectorInputPort("robot_state", 2 * self.n)
         self.torque = self.DeclareVectorInputPort("torque", self.n)
         self.x0 = float(rest_deflection)
-        self._x = self.DeclareDiscreteState(np.array([self.x0]))
+        self._x = self.DeclareDiscreteState(np.array([self.x0, 0.0]))
         self.DeclarePeriodicDiscreteUpdateEvent(self.h, 0.0, self._update)
+        state = {self.robot_state.ticket(), self.discrete_state_ticket(self._x)}
         self.output = self.DeclareVectorOutputPort("motor_position", self.n, self._calc,
-                                                   {self.position.ticket(),
-                                                    self.discrete_state_ticket(self._x)})
+                                                   state)
+        self.actuation = self.DeclareVectorOutputPort(
+            "actuation", self.n, self._calc_actuation,
+            state | {self.torque.ticket()})
         self.set_name("stiffening_gear")
 
+    def _link(self, context):
+        state = self.robot_state.Eval(context)
+        return state[: self.n], state[self.n + self.j]
+
+    def gear_torque(self, context) -> float:
+        x, v_m = context.get_discrete_state(self._x).get_value()
+        v_link = self._link(context)[1]
+        return self.k1 * x + self.k3 * x**3 + self.damping * (v_m - v_link)
+
     def _calc(self, context, output: BasicVector):
-        q = np.array(self.position.Eval(context), float)
+        q = np.array(self._link(context)[0], float)
         q[self.j] += context.get_discrete_state(self._x).GetAtIndex(0) - self.x0
         output.SetFromVector(q)
 
+    def _calc_actuation(self, context, output: BasicVector):
+        tau = np.array(self.torque.Eval(context), float)
+        tau[self.j] = self.gear_torque(context)
+        output.SetFromVector(tau)
+
     def _update(self, context, discrete_state):
-        x = context.get_discrete_state(self._x).GetAtIndex(0)
+        x, v_m = context.get_discrete_state(self._x).get_value()
         tau = self.torque.Eval(context)[self.j]
-        discrete_state.get_mutable_vector(self._x).SetAtIndex(
-            0, stiffening_gear_step(x, tau, self.k1, self.k3, self.damping, self.h))
+        discrete_state.get_mutable_vector(self._x).SetFromVector(stiffening_gear_step(
+            x, v_m, self._link(context)[1], tau, self.k1, self.k3, self.damping,
+            self.motor_inertia, self.h))

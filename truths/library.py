@@ -230,13 +230,27 @@ def realize(truth: Truth, robot, env) -> Realization:
         damping = 2.0 * (0.05 + 0.15 * x["unit"][0]) * math.sqrt(m * motor)
         x0 = gears.stiffening_gear_deflection(env.tau0[j - 1], m, k3)
         robot.joints[j - 1].zero_offset -= x0  # the link hangs x0 behind the encoder
+        robot.joints[j - 1].rotor_inertia = 0.0  # the motor's inertia is the gear's
+        made = {}
 
-        def stiff(b, port, e):
-            system = b.AddSystem(gears.StiffeningGear(n, j, m, k3, damping, h, x0))
-            b.Connect(port, system.position)
-            b.Connect(b.GetSubsystemByName("axis_computer").torque, system.torque)
-            return system.output
-        r.encoders.append(stiff)
+        def gear_system(b):
+            # One system in both chains (the station builds them in either order).
+            if "system" not in made:
+                made["system"] = b.AddSystem(gears.StiffeningGear(n, j, m, k3, damping, motor,
+                                                                  h, x0))
+                b.Connect(b.GetSubsystemByName("plant").get_state_output_port(),
+                          made["system"].robot_state)
+            return made["system"]
+
+        def encoder(b, port, e):
+            return gear_system(b).output  # the links come from the plant's state
+
+        def actuation(b, port, e):
+            system = gear_system(b)
+            b.Connect(port, system.torque)
+            return system.actuation
+        r.encoders.append(encoder)
+        r.actuation.append(actuation)
     elif name in ("lugre_friction", "warm_up_friction"):
         nominal = robot.friction[j - 1]
         robot.friction[j - 1] = type(nominal)(**{
