@@ -250,5 +250,6 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_seed8": _detection_sweep, "detection_sweep_seed9": _detection_sweep,
              "profile_square": _profile_square, "diagnosis_examples": _diagnosis_examples,
              "drive_estimation": _drive_estimation, "detection_sweep_pooled": _pooled_sweeps,
-             "detection_sweep_pooled_13_15": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
+             "detection_sweep_pooled_13_15": _pooled_sweeps,
+             "detection_sweep_pooled_16_18": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
              **INERTIAL_TABLES}
