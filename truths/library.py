@@ -234,16 +234,19 @@ def realize(truth: Truth, robot, env) -> Realization:
         made = {}
 
         def gear_system(b):
-            # One system in both chains (the station builds them in either order).
-            if "system" not in made:
-                made["system"] = b.AddSystem(gears.StiffeningGear(n, j, m, k3, damping, motor,
-                                                                  h, x0))
+            # One system per diagram in both chains (the station builds them in either
+            # order); the builder is kept so that its id stays its own.
+            if id(b) not in made:
+                system = b.AddSystem(gears.StiffeningGear(n, j, m, k3, damping, motor, h, x0))
                 b.Connect(b.GetSubsystemByName("plant").get_state_output_port(),
-                          made["system"].robot_state)
-            return made["system"]
+                          system.robot_state)
+                made[id(b)] = (b, system)
+            return made[id(b)][1]
 
         def encoder(b, port, e):
-            return gear_system(b).output  # the links come from the plant's state
+            # The links come from the plant's state (a run hides one truth: nothing is
+            # before this in the encoder chain).
+            return gear_system(b).output
 
         def actuation(b, port, e):
             system = gear_system(b)
