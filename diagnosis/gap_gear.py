@@ -7,9 +7,11 @@ the IRB 1600's axis 1). The run does not identify the gear's contact stiffness
 (rattle.py's sigma spans the same range), yet whether the sampled loop limit-cycles
 inside the gap depends on it sharply. Seed 10's sweep case 13 (a 0.70 mrad gap on axis 1
 on a 5e5 N m/rad gear, a sine) does not rattle; its replay with the hidden width and
-drive rattles with 15 N m in axis 1's torque above 20 Hz on the catalog's gear, 2.0 N m
-(the log's noise) on 5e5 and 44 N m on 3e5. So the replay's verification rejected the
-gap the camera had fitted at 0.68 mrad, though the width was right.
+drive rattles in axis 1's torque above 20 Hz on the catalog's gear and on every softer
+one, not on 5e5 (benchmarks/gap_gear_scan.py, docs/results/gap_gear_scan.json). So the
+replay's verification rejected the gap the camera had fitted at 0.68 mrad, though the
+width was right. On fresh seeds the choice below names no more gaps than the catalog's
+gear alone (the same file): it is kept as the gear the data prefer, not for a rate.
 
 So before verification, each fitted gap on a gear the model holds rigid is replayed on
 two gears, the catalog's and one at `GapGearConfig.stiff_margin` of the joint's limit

@@ -183,6 +183,7 @@ def _gap_gear_scan(r: dict) -> str:
                  + (f"; {len(g['failed'])} failed" if g["failed"] else "") + ".")
     return text
 
+
 def _cause(c: dict) -> str:
     joint = f" joint {c['joint']}" if c.get("joint") else ""
     params = ", ".join(f"{k} = {v:.4g} ± {c['uncertainty'].get(k, float('nan')):.2g}"
