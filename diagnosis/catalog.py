@@ -261,6 +261,9 @@ class EncoderContext:
     # Joints (1-based, not in `joints`) whose hidden gain the torque log's channel named:
     # only that gain is fitted again here, either way from the named value.
     hidden_refit: tuple = ()
+    # {joint: (level change, pre-sliding displacement)}: where the friction entry's
+    # two-parameter form takes its secants (a pass after one fitted it elsewhere).
+    friction_secants: dict = dc.field(default_factory=dict)
 
     def own_joint_sensitivities(self, changes, step):
         """{joint: (N, n)} d replayed encoders / d p at p = 0 for each joint's
@@ -403,14 +406,25 @@ def _apply_friction_scale(joint):
     return apply
 
 
-# The step of the friction scale the encoder channel's sensitivity is replayed with.
+# The steps the encoder channel's friction sensitivities are replayed with: the scale,
+# and the pre-sliding displacement (rad; the geometric middle of the 0.05-0.2 mrad that
+# gear micro-displacements span, systems/robot_friction.py).
 FRICTION_SCALE_STEP = 0.1
+PRESLIDING_STEP = 1e-4
+# Largest pre-sliding displacement a fit may give (rad): 3 arcmin, the top of the
+# micro-displacements reported for robot gears.
+PRESLIDING_MAX = 8.7e-4
 
 
 def _friction_scale_encoder(ctx: EncoderContext):
     """The friction scale seen through the closed loop: a torque the model lacks moves the
     encoders by what the position loop lets through (1e-5 rad for 0.1 N m), far above
-    their quantization, where the torque log's noise hides it. One replay for all joints."""
+    their quantization, where the torque log's noise hides it. One replay for all joints.
+
+    With it, the level together with a change of the pre-sliding displacement: at a
+    reversal a gear with pre-sliding is a spring, not the map's jump, and the loop's
+    error there is what the encoders see most. Same entry and key: the selection keeps
+    the one-parameter scale unless the second parameter pays its way."""
     changes = {}
     for j in ctx.joints:
         f = ctx.belief.friction[j - 1] if ctx.belief.friction else None
@@ -420,7 +434,58 @@ def _friction_scale_encoder(ctx: EncoderContext):
     if not changes:
         return []
     X = ctx.own_joint_sensitivities(changes, FRICTION_SCALE_STEP)
-    return [_friction_scale_signature(j, X[j][:, :, None]) for j in changes]
+    return ([_friction_scale_signature(j, X[j][:, :, None]) for j in changes]
+            + _presliding_signatures(ctx, list(changes)))
+
+
+def _presliding_signatures(ctx: EncoderContext, joints):
+    """The level s and pre-sliding displacement x_p of each joint's friction, by secants
+    to a point (s1, x1): X_x = [enc(0, x1) - enc(0, 0)] / x1, X_s = [enc(s1, x1) -
+    enc(0, x1)] / s1, so X [s1, x1] is the replay's change at that point exactly. The
+    encoders answer x_p far from linearly (a +81 % LuGre truth fitted at +70 % on
+    tangents at the belief); the point is (FRICTION_SCALE_STEP, PRESLIDING_STEP) at
+    first, then where a pass fitted it (ctx.friction_secants). Two replays, every joint
+    stepped at once (own columns, as own_joint_sensitivities)."""
+    points = {j: ctx.friction_secants.get(j, (FRICTION_SCALE_STEP, PRESLIDING_STEP))
+              for j in joints}
+    sliding = ctx.belief.copy()
+    for j, (_, x1) in points.items():
+        _apply_presliding(j)(sliding, [x1])
+    sliding_enc = ctx.replay(sliding)
+    both = sliding.copy()
+    for j, (s1, _) in points.items():
+        _apply_friction_scale(j)(both, [s1])
+    both_enc = ctx.replay(both)
+    out = []
+    for j, (s1, x1) in points.items():
+        X = np.zeros(ctx.replayed.shape + (2,))
+        X[:, j - 1, 0] = (both_enc[:, j - 1] - sliding_enc[:, j - 1]) / s1
+        X[:, j - 1, 1] = (sliding_enc[:, j - 1] - ctx.replayed[:, j - 1]) / x1
+        x_p = ctx.belief.friction[j - 1].presliding_displacement
+        apply_level, apply_presliding = _apply_friction_scale(j), _apply_presliding(j)
+
+        def apply(model, p, a=apply_level, b=apply_presliding):
+            a(model, p[:1])
+            b(model, p[1:])
+
+        out.append(Signature(j, list(PRESLIDING_NAMES), X, apply, _named(PRESLIDING_NAMES),
+                             lower=np.array([-1.0, -x_p]),
+                             upper=np.array([INF, PRESLIDING_MAX - x_p]),
+                             bound_words=("friction levels < 0",
+                                          "pre-sliding displacement < 0")))
+    return out
+
+
+PRESLIDING_NAMES = ("relative_level_change", "presliding_displacement_delta")
+
+
+def _apply_presliding(joint):
+    def apply(model, p):
+        f = model.friction[joint - 1]
+        f.presliding_displacement = min(PRESLIDING_MAX, max(
+            0.0, f.presliding_displacement + float(p[0])))
+
+    return apply
 
 
 def _describe_friction(levels):
@@ -462,7 +527,9 @@ def _hide_friction(robot, hidden, axis_config):
 register(Entry(
     name="friction", channels=("dynamics", "encoder"), shows_in="torque",
     params=(Param("coulomb_pos", "N m", 0.0), Param("coulomb_neg", "N m", 0.0),
-            Param("viscous_pos", "N m s/rad", 0.0), Param("viscous_neg", "N m s/rad", 0.0)),
+            Param("viscous_pos", "N m s/rad", 0.0), Param("viscous_neg", "N m s/rad", 0.0),
+            Param("presliding_displacement", "rad", 0.0, PRESLIDING_MAX,
+                  "fitted with the level, through the closed loop")),
     draw=_drawer([1, 2, 3], 0.4, 1.0, make=lambda j, m: HiddenEffect("friction", j, m)),
     apply_hidden=_hide_friction, signatures={"dynamics": lambda ctx: (
         _friction_signatures(ctx) + _friction_scale_signatures(ctx)),

@@ -203,12 +203,12 @@ def diagnose_core(runs, signals, belief, axis_config, selection, nominal_res=Non
         # A cause the replay rejected may have taken the place of the right one in its
         # channel (an alias that fits the linear signature but not the simulation):
         # select again without it and its alias group.
-        new = {f.candidate.key for f, _ in verified.dropped} - excluded
+        new = {(f.candidate.channel, f.candidate.key) for f, _ in verified.dropped} - excluded
         if not new:
             break
         for a in aliases:
-            if a["preferred"].key in new:
-                new |= {m.key for m in a["members"]}
+            if (a["preferred"].channel, a["preferred"].key) in new:
+                new |= {(m.channel, m.key) for m in a["members"]}
         excluded |= new
     kept_keys = {f.candidate.key for f in verified.kept}
     for f, reason in dropped_before:
@@ -246,17 +246,19 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
                        and f.candidate.channel == "controller" and f.candidate.joint is not None
                        and sum(g.candidate.joint == f.candidate.joint for g in verified.kept) == 1}
     hidden = list(verified.model.effects.hidden_ki or drive_hidden_ki)
-    estimate = hidden_ki_estimate
-    for _ in range(HIDDEN_SECANT_PASSES):
+    estimate, secants = hidden_ki_estimate, {}
+    for _ in range(SECANT_PASSES):
         built = build_encoder_channel(signals, verified.model, verified.residuals, replay_all,
                                       skip_joints=named, drive_hidden_ki=drive_hidden_ki,
                                       hidden_ki_estimate=estimate,
-                                      hidden_refit=tuple(sorted(from_torque_log)))
+                                      hidden_refit=tuple(sorted(from_torque_log)),
+                                      friction_secants=secants)
         if built is None:
             return verified
         out = select_channel(built[0], built[1], selection)
         estimate, moved = _hidden_secant_point(out.effects, estimate, hidden)
-        if not moved:
+        secants, moved_friction = _friction_secant_points(out.effects, secants)
+        if not (moved or moved_friction):
             break
     logs["encoder"] = [{"candidate": c, "bic_drop": float(b), "selection_gain": float(g)}
                        for c, b, g in out.log]
@@ -294,8 +296,36 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
 # replay's gain to the torque log's estimate; when the fit lands off that point the secant
 # is taken again to the fitted gain (the encoders respond less than linearly: on a sine a
 # gain of 3.65 fitted on the secant to the log's 3.40 came out 3.61, 2.6 sigma low; on the
-# secant to 3.65 it came out 3.6515).
-HIDDEN_SECANT_PASSES = 3
+# secant to 3.65 it came out 3.6515). The same for a friction level with pre-sliding.
+SECANT_PASSES = 3
+
+
+def _friction_secant_points(effects, secants):
+    """(secants, moved): the friction entry's two-parameter fits of this pass that landed
+    more than one sigma (in either parameter) from their secant point become the next
+    pass's points (catalog._presliding_signatures)."""
+    from cornerlab.diagnosis.catalog import (
+        FRICTION_SCALE_STEP,
+        PRESLIDING_NAMES,
+        PRESLIDING_STEP,
+    )
+
+    secants, moved = dict(secants), False
+    for f in effects:
+        if f.candidate.effect != "friction" or tuple(f.candidate.param_names) != \
+                PRESLIDING_NAMES:
+            continue
+        j = f.candidate.joint
+        point = np.array(secants.get(j, (FRICTION_SCALE_STEP, PRESLIDING_STEP)))
+        fitted = np.asarray(f.params, float)
+        # A secant needs a step: a level change of a few per cent or a displacement of a
+        # few microradians is taken to that size.
+        fitted = np.where(np.abs(fitted) < [0.02, 5e-6], np.copysign([0.02, 5e-6], fitted),
+                          fitted)
+        if np.any(np.abs(fitted - point) > np.asarray(f.stderr, float)):
+            secants[j] = (float(fitted[0]), float(fitted[1]))
+            moved = True
+    return secants, moved
 
 
 def _hidden_secant_point(effects, estimate, hidden):

@@ -57,7 +57,9 @@ class SelectionConfig:
     # An unbounded estimate beyond its bound by more than this many standard errors is
     # "needing an impossible value".
     bound_sigmas: float = 2.0
-    # Candidate keys not tried (those the replay rejected in an earlier round).
+    # (channel, key) of candidates not tried (those the replay rejected in an earlier
+    # round). Per channel: a cause whose torque-log fit the replay rejected may still be
+    # tried through the closed loop, where its signature is another (the encoders').
     exclude: frozenset = frozenset()
     # A catalog effect is a constant of the robot: fitted on the earlier and on the later
     # half of the fitting rows it must leave the same footprint. One whose footprint
@@ -200,7 +202,7 @@ def select_channel(channel, candidates, config: SelectionConfig) -> ChannelSelec
     n_fit = int(fit.sum())
     if n_fit < 10:
         return ChannelSelection([], r_base, [])
-    candidates = [c for c in candidates if c.key not in config.exclude]
+    candidates = [c for c in candidates if (c.channel, c.key) not in config.exclude]
     nuisance = [] if channel.nuisance is None else [channel.nuisance]
     nuisance_bounds = [(np.full(x.shape[1], -np.inf), np.full(x.shape[1], np.inf))
                        for x in nuisance]

@@ -70,6 +70,10 @@ class JointFriction:
     Per direction s (pos: v > 0, neg: v < 0; levels are magnitudes, >= 0):
         f_s(v) = [Fc_s + (Fs_s - Fc_s) exp(-(v / vs_s)^2)] tanh(v / v_eps) + b_s v,
     blended smoothly across v = 0 (systems/robot_friction.py, `friction_torque`).
+
+    presliding_displacement x_p > 0 adds pre-sliding: the torque relaxes towards that map
+    over a displacement x_p instead of following it at once (a Dahl-type bristle, thesis
+    sec 4.1's "stick" region): dF/dq = (f(v) - F) / x_p along the motion. 0: the map.
     """
 
     coulomb_pos: float = 0.0  # N m, Coulomb level Fc for v > 0
@@ -81,6 +85,7 @@ class JointFriction:
     viscous_pos: float = 0.0  # N m s/rad
     viscous_neg: float = 0.0  # N m s/rad
     smoothing_velocity: float = 0.005  # rad/s, v_eps: tanh width of the zero crossing
+    presliding_displacement: float = 0.0  # rad, x_p: 0 = no pre-sliding (the map at once)
 
     LEVELS = ("coulomb_pos", "coulomb_neg", "static_pos", "static_neg", "viscous_pos",
               "viscous_neg")
@@ -168,6 +173,10 @@ class RobotParams:
                 if not (math.isfinite(value) and value > 0):
                     raise ValueError(f"joint {i} ({j.name}) friction: {field} must be > 0 "
                                      f"rad/s, got {value}")
+            x_p = f.presliding_displacement
+            if not (math.isfinite(x_p) and 0 <= x_p <= 0.01):
+                raise ValueError(f"joint {i} ({j.name}) friction: presliding_displacement must "
+                                 f"be in [0, 0.01] rad, got {x_p}")
 
     def copy(self) -> "RobotParams":
         return copy.deepcopy(self)

@@ -17,6 +17,21 @@ and zero at v = 0 (no switching: the discrete plant steps stay well posed). tau_
 torque that resists the motion, i.e. the torque a drive must add to overcome friction
 (the thesis' tau_fr of eq 4.2); the plant receives -tau_f(v).
 
+Pre-sliding (JointFriction.presliding_displacement x_p > 0, none on the nominal robots):
+below a few x_p of travel after a reversal a real gear is a stiff spring, not a sliding
+contact (Dahl 1968; Armstrong-Helouvry et al. 1994). There the dry part of the torque
+(tau_f less its viscous part b v, the lubricant's shear, which follows v at once) relaxes
+towards the map's over the displacement x_p,
+
+    dD/dq = (tau_dry(v) - D) / x_p,   i.e.  D' = |v| (tau_dry(v) - D) / x_p,
+    F = D + b v,
+
+a spring of stiffness ~ 2 Fc / x_p at a reversal that becomes the map once the joint
+slides. D is a discrete state stepped exactly over each plant step h at the step's
+velocity: D+ = tau_dry(v) + (D - tau_dry(v)) exp(-|v| h / x_p); the plant receives
+-(D+ + b v) in that step (D+ is the value the state takes, so no step lags). x_p -> 0
+gives the map.
+
 The controllers never see these parameters: they compensate with an identified map
 (systems/friction_compensator.py).
 """
@@ -66,6 +81,11 @@ class FrictionArrays:
 
         return _friction_law(self, joint, v, tanh, exp)
 
+    def viscous_torque(self, joint, v, tanh=np.tanh):
+        """The viscous part of tau_f, (w b_pos + (1 - w) b_neg) v (the rest is dry)."""
+        w = 0.5 * (1.0 + tanh(v / self.v_eps[joint]))
+        return (w * self.b_pos[joint] + (1.0 - w) * self.b_neg[joint]) * v
+
 
 def _friction_law(arrays, joint, v, tanh, exp):
     """The law of the module docstring for the joints `joint` (an index or a slice) at
@@ -91,9 +111,30 @@ def friction_torque(params_friction, v) -> np.ndarray:
 
 
 def joint_friction_torque(joint_friction, v) -> np.ndarray:
-    """tau_f of one joint (a JointFriction) at velocities v of any shape."""
+    """tau_f of one joint (a JointFriction) at velocities v of any shape (the sliding map:
+    pre-sliding needs the history, `presliding_friction_torque`)."""
     v = np.asarray(v, float)
     return friction_torque([joint_friction], v[..., None])[..., 0]
+
+
+def presliding_friction_torque(joint_friction, v, period, initial=0.0) -> np.ndarray:
+    """F of one joint along a velocity history v (rad/s, one value per plant step of
+    `period` s): the module's recursion, from a dry part `initial`; F applied in step k
+    holds D after step k. With presliding_displacement 0 it is the map."""
+    v = np.asarray(v, float)
+    tau = joint_friction_torque(joint_friction, v)
+    x_p = joint_friction.presliding_displacement
+    if x_p <= 0:
+        return tau
+    viscous = FrictionArrays([joint_friction]).viscous_torque(0, v)
+    dry = tau - viscous
+    decay = np.exp(-np.abs(v) * period / x_p)
+    out = np.empty_like(tau)
+    state = float(initial)
+    for k in range(len(v)):
+        state = dry[k] + (state - dry[k]) * decay[k]
+        out[k] = state + viscous[k]
+    return out
 
 
 class RobotFriction(Diagram):
@@ -104,10 +145,11 @@ class RobotFriction(Diagram):
     Input robot_state [q; v] (num_states), output generalized_force (nv).
     velocity_indices[i] is the plant velocity index of joint i (nv = len(velocity_indices)
     is assumed to be the plant's num_velocities, one revolute joint per velocity).
+    time_step: the discrete plant's step h, needed (> 0) when a joint has pre-sliding.
     """
 
-    def __init__(self, params_friction, velocity_indices, num_states):
-        from pydrake.symbolic import MakeVectorVariable
+    def __init__(self, params_friction, velocity_indices, num_states, time_step=0.0):
+        from pydrake.symbolic import MakeVectorVariable, exp, tanh
 
         from cornerlab.systems.symbolic_force import build_force_law
 
@@ -123,15 +165,33 @@ class RobotFriction(Diagram):
             raise ValueError(f"robot friction: velocity indices {index.tolist()} are not a "
                              f"permutation of 0..{nv - 1} (state size {num_states})")
         x = MakeVectorVariable(num_states, "x")
-        force = [None] * nv
+        presliding = [float(f.presliding_displacement) for f in params_friction]
+        sliding = [j for j, x_p in enumerate(presliding) if x_p > 0]
+        if sliding and not time_step > 0:
+            raise ValueError(f"robot friction: joint {sliding[0] + 1} has pre-sliding, which "
+                             f"needs a discrete plant (time step > 0, got {time_step})")
+        bristle = MakeVectorVariable(len(sliding), "F") if sliding else []
+        force, update = [None] * nv, []
         for joint, i in enumerate(index):
-            force[i] = -self.arrays.symbolic_torque(joint, x[nq + i])
-        build_force_law(self, "friction_law", x, force)
+            v = x[nq + i]
+            tau = self.arrays.symbolic_torque(joint, v)
+            if joint in sliding:
+                x_p = presliding[joint]
+                viscous = self.arrays.viscous_torque(joint, v, tanh)
+                dry = tau - viscous
+                state = bristle[sliding.index(joint)]
+                # abs, not sqrt(v^2): Drake's symbolic simplification folds the latter to v.
+                dry = dry + (state - dry) * exp(-abs(v) * (float(time_step) / x_p))
+                update.append(dry)
+                tau = dry + viscous
+            force[i] = -tau
+        build_force_law(self, "friction_law", x, force, state=bristle, update=update,
+                        time_period=float(time_step) if sliding else 0.0)
 
 
-def make_robot_friction(params_friction, velocity_indices, num_states):
+def make_robot_friction(params_friction, velocity_indices, num_states, time_step=0.0):
     """The RobotFriction system (kept for callers of the factory)."""
-    return RobotFriction(params_friction, velocity_indices, num_states)
+    return RobotFriction(params_friction, velocity_indices, num_states, time_step)
 
 
 def friction_effect(builder, plant, robot_model):
@@ -143,6 +203,7 @@ def friction_effect(builder, plant, robot_model):
     indices = [joint.velocity_start() for joint in robot_model.joints]
     system = builder.AddNamedSystem(
         "robot_friction",
-        make_robot_friction(params.friction, indices, plant.num_multibody_states()))
+        make_robot_friction(params.friction, indices, plant.num_multibody_states(),
+                            plant.time_step()))
     builder.Connect(plant.get_state_output_port(), system.robot_state)
     return system.generalized_force

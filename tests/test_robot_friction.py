@@ -10,6 +10,7 @@ from cornerlab.systems.robot_friction import (
     friction_torque,
     joint_friction_torque,
     make_robot_friction,
+    presliding_friction_torque,
 )
 
 F = JointFriction(coulomb_pos=1.2, coulomb_neg=0.9, static_pos=1.6, static_neg=1.3,
@@ -101,3 +102,93 @@ def test_validation_names_the_joint():
     bad.friction = bad.friction[:3]
     with pytest.raises(ValueError, match="3 entries for 6 joints"):
         bad.validate()
+
+
+# ---------------------------------------------------------------------------------------
+# pre-sliding (JointFriction.presliding_displacement)
+# ---------------------------------------------------------------------------------------
+H = 0.001008  # the station's plant step (s)
+
+
+def _presliding_system(x_p, joint=2):
+    robot = default_robot()
+    robot.friction[joint].presliding_displacement = x_p
+    return robot, make_robot_friction(robot.friction, list(range(6)), 12, H)
+
+
+def _step(system, context, v):
+    """One plant step at joint velocities v: the force applied in it, then the update."""
+    system.robot_state.FixValue(context, np.concatenate([np.zeros(6), v]))
+    force = system.generalized_force.Eval(context).copy()
+    updated = system.EvalUniquePeriodicDiscreteUpdate(context)
+    context.SetDiscreteState(updated.get_vector(0).CopyToVector())
+    return force
+
+
+def test_presliding_at_constant_velocity_is_the_exponential_approach_to_the_map():
+    # dD/dq = (tau_dry(v) - D) / x_p at constant v from D = 0: D(q) = tau_dry (1 - e^(-q/x_p))
+    # with q = v t, exactly (the update is the ODE's exact solution over a step), and the
+    # viscous part b+ v at once: F = b+ v + tau_dry (1 - e^(-q/x_p)), to 1e-12.
+    x_p, v3 = 1e-4, 0.05  # 50 v_eps: tanh = 1 to 1e-43, the + branch alone
+    robot, system = _presliding_system(x_p)
+    context = system.CreateDefaultContext()
+    v = np.array([0.0, 0.0, v3, 0.0, 0.0, 0.0])
+    f3 = robot.friction[2]
+    viscous = f3.viscous_pos * v3
+    dry = joint_friction_torque(f3, v3) - viscous
+    assert dry == pytest.approx(f3.coulomb_pos + (f3.static_pos - f3.coulomb_pos)
+                                * np.exp(-(v3 / f3.stribeck_velocity_pos) ** 2), abs=1e-12)
+    for k in range(1, 31):
+        force = _step(system, context, v)
+        assert -force[2] == pytest.approx(viscous + dry * (1 - np.exp(-k * v3 * H / x_p)),
+                                          abs=1e-12)
+        # The other joints keep the map (no pre-sliding there).
+        assert force[0] == 0.0 and force[5] == 0.0
+    assert context.get_discrete_state_vector().GetAtIndex(0) == pytest.approx(
+        -force[2] - viscous, abs=1e-15)
+
+
+def test_presliding_is_a_spring_of_stiffness_two_coulomb_over_x_p_at_a_reversal():
+    # Sliding at +v (dry part D = its map level L+), then reversing at -w: over a
+    # displacement d, D(d) = -L- + (L+ + L-) e^(-d/x_p) (closed form of the ODE; L- the dry
+    # level at -w), a spring of stiffness (L+ + L-) / x_p at first, not the map's jump.
+    # F = D - b- w, to 1e-12.
+    x_p, v_up, w = 1e-4, 0.2, 0.05
+    robot, system = _presliding_system(x_p)
+    context = system.CreateDefaultContext()
+    f3 = robot.friction[2]
+    for _ in range(200):  # 40 mrad of sliding: D is the map's to e^-400
+        _step(system, context, np.array([0, 0, v_up, 0, 0, 0.0]))
+    level_up = joint_friction_torque(f3, v_up) - f3.viscous_pos * v_up
+    level_down = -joint_friction_torque(f3, -w) - f3.viscous_neg * w
+    for k in range(1, 6):
+        force = _step(system, context, np.array([0, 0, -w, 0, 0, 0.0]))
+        d = k * w * H
+        assert -force[2] == pytest.approx(-level_down + (level_up + level_down)
+                                          * np.exp(-d / x_p) - f3.viscous_neg * w, abs=1e-12)
+    # After 0.25 mrad (2.5 x_p) the dry part still holds 8 % of L+ + L- above -L-: without
+    # pre-sliding it would have been at -L- in the first step.
+    assert -force[2] + f3.viscous_neg * w + level_down > 0.05 * (level_up + level_down)
+
+
+def test_presliding_history_function_equals_the_system_and_vanishes_at_x_p_zero():
+    rng = np.random.default_rng(3)
+    v3 = np.cumsum(rng.normal(0, 0.002, 400))  # a wandering velocity through zero
+    robot, system = _presliding_system(5e-5)
+    context = system.CreateDefaultContext()
+    forces = [-_step(system, context, np.array([0, 0, x, 0, 0, 0.0]))[2] for x in v3]
+    assert np.allclose(forces, presliding_friction_torque(robot.friction[2], v3, H),
+                       atol=1e-12)
+    plain = default_robot().friction[2]
+    assert np.array_equal(presliding_friction_torque(plain, v3, H),
+                          joint_friction_torque(plain, v3))
+
+
+def test_presliding_needs_a_discrete_plant_and_a_valid_displacement():
+    robot = default_robot()
+    robot.friction[1].presliding_displacement = 1e-4
+    with pytest.raises(ValueError, match="joint 2 has pre-sliding.*discrete plant"):
+        make_robot_friction(robot.friction, list(range(6)), 12)
+    robot.friction[1].presliding_displacement = -1e-4
+    with pytest.raises(ValueError, match=r"joint 2 \(joint_2\) friction: presliding"):
+        robot.validate()

@@ -26,7 +26,8 @@ def _stack(signals, residuals, field):
 
 
 def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=(),
-                          drive_hidden_ki=(), hidden_ki_estimate=((), ()), hidden_refit=()):
+                          drive_hidden_ki=(), hidden_ki_estimate=((), ()), hidden_refit=(),
+                          friction_secants=None):
     """(Channel, candidates) of the encoders' residual of `model` (`residuals`: its
     Residuals per run; replay_all(model) -> Residuals per run), or None when no joint
     outside `skip_joints` (1-based) stands above its noise. drive_hidden_ki: the hidden
@@ -34,7 +35,7 @@ def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=(),
     hidden_ki_estimate: (estimate, sigma), the torque log's (NaN where not identified);
     hidden_refit: joints of skip_joints whose hidden gain the torque log's channel named,
     where only that gain is tried again (through the closed loop), if their encoders still
-    stand above their noise."""
+    stand above their noise. friction_secants: EncoderContext.friction_secants."""
     from cornerlab.diagnosis.catalog import EncoderContext
     from cornerlab.diagnosis.drive_estimation import MIN_ACTIVE_SAMPLES
     from cornerlab.diagnosis.drive_replay_fit import active_joints
@@ -62,5 +63,6 @@ def build_encoder_channel(signals, model, residuals, replay_all, skip_joints=(),
     ctx = EncoderContext(belief=model, joints=joints, replayed=replayed, replay=replay,
                          hidden_ki=hidden, hidden_active=active,
                          hidden_ki_estimate=list(hidden_ki_estimate[0]),
-                         hidden_ki_sigma=list(hidden_ki_estimate[1]), hidden_refit=refit)
+                         hidden_ki_sigma=list(hidden_ki_estimate[1]), hidden_refit=refit,
+                         friction_secants=dict(friction_secants or {}))
     return chan, candidates("encoder", ctx, scales)
