@@ -141,8 +141,19 @@ def _pooled_sweeps(r: dict) -> str:
     table = _table(["goal"] + [f"seed {s}" for s in seeds]
                    + ["pooled", "rate", "95 % interval", "goal", "met"], rows)
     walls = ", ".join(f"seed {s} {_s(r['wall_seconds'][s], 0)}" for s in seeds)
-    return table + (f"\n\nWall time of each seed's {r['cases'][seeds[0]]} cases on 2 workers "
-                    f"(goal ≤ 900 s): {walls}.")
+    table += (f"\n\nWall time of each seed's {r['cases'][seeds[0]]} cases on 2 workers "
+              f"(goal ≤ 900 s): {walls}.")
+    if "per_effect" not in r:  # pools written before they kept the truths' counts
+        return table
+
+    def counted(pair):
+        return f"{pair[0]} / {pair[1]}" if pair[1] else "–"
+
+    rows = [[f"`{name}`", e["form"], counted(e["detected"] if e["form"] != "outside"
+                                             else e["flagged"]), counted(e["within_2_sigma"])]
+            for name, e in r["per_effect"].items() if e["form"] in ("independent", "outside")]
+    return table + "\n\n" + _table(["truth (pooled)", "form", "named, right joint (outside: "
+                                    "flagged, not misnamed)", "within 2σ"], rows)
 
 
 def _gap_gear_scan(r: dict) -> str:
@@ -252,5 +263,6 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "profile_square": _profile_square, "diagnosis_examples": _diagnosis_examples,
              "drive_estimation": _drive_estimation, "detection_sweep_pooled": _pooled_sweeps,
              "detection_sweep_pooled_13_15": _pooled_sweeps,
-             "detection_sweep_pooled_16_18": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
+             "detection_sweep_pooled_16_18": _pooled_sweeps,
+             "detection_sweep_pooled_19_21": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
              **INERTIAL_TABLES}

@@ -68,6 +68,32 @@ def pool(documents: dict[int, dict]) -> dict:
                      "interval_95": [low, high], "met": bool(met),
                      "met_with_95_confidence": bool(surely)})
     walls = {str(s): d["results"]["sweep"].get("wall_seconds") for s, d in documents.items()}
-    return {"seeds": list(documents), "goals": rows, "wall_seconds": walls,
+    return {"seeds": list(documents), "goals": rows, "per_effect": pool_effects(documents),
+            "wall_seconds": walls,
             "cases": {str(s): d["results"]["sweep"]["cases"] for s, d in documents.items()},
             "commits": {str(s): d["code"]["commit"] for s, d in documents.items()}}
+
+
+# Per truth: (pooled key, rate key, cases key) of each summary's per_effect entry.
+EFFECT_RATES = (("detected", "detection_rate", "detection_cases"),
+                ("flagged", "unexplained_flag_rate", "outside_cases"),
+                ("within_2_sigma", "calibration", "calibration_cases"))
+
+
+def pool_effects(documents: dict[int, dict]) -> dict:
+    """{truth: {form, detected, flagged, within_2_sigma: [successes, cases]}} over the seeds
+    (the summaries' per_effect), so a goal's misses can be read truth by truth."""
+    from cornerlab.truths.library import FORMS, NULL
+
+    out = {}
+    for seed, doc in documents.items():
+        for name, rates in doc["results"]["sweep"].get("per_effect", {}).items():
+            form = "null" if name == NULL else FORMS[name].form if name in FORMS else "?"
+            row = out.setdefault(name, {"form": form, **{k: [0, 0] for k, _, _ in
+                                                          EFFECT_RATES}})
+            for key, rate_key, cases_key in EFFECT_RATES:
+                n, rate = int(rates.get(cases_key) or 0), rates.get(rate_key)
+                if n and rate is not None:
+                    row[key][0] += count(rate, n, f"seed {seed}, {name}, {key}")
+                    row[key][1] += n
+    return dict(sorted(out.items(), key=lambda item: (item[1]["form"], item[0])))

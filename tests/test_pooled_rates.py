@@ -70,3 +70,20 @@ def test_pooled_goals_add_the_seeds_counts():
     assert low < catalog["rate"] < high
     assert out["wall_seconds"] == {"10": 700.0, "11": 800.0}
     assert out["commits"] == {"10": "c10", "11": "c11"}
+
+
+def test_the_truths_counts_pool_seed_by_seed():
+    docs = {10: _document(10, (1.0, 1), (1.0, 1), (1.0, 1), (0.0, 1), (1.0, 1), 1.0),
+            11: _document(11, (1.0, 1), (1.0, 1), (1.0, 1), (0.0, 1), (1.0, 1), 1.0)}
+    docs[10]["results"]["sweep"]["per_effect"] = {
+        "lugre_friction": {"detection_rate": 0.75, "detection_cases": 8, "calibration": 0.5,
+                           "calibration_cases": 6},
+        "ripple_torque": {"unexplained_flag_rate": 0.9, "outside_cases": 10}}
+    docs[11]["results"]["sweep"]["per_effect"] = {
+        "lugre_friction": {"detection_rate": 1.0, "detection_cases": 4, "calibration": None,
+                           "calibration_cases": 0}}
+    effects = pool(docs)["per_effect"]
+    assert effects["lugre_friction"] == {"form": "independent", "detected": [10, 12],
+                                         "flagged": [0, 0], "within_2_sigma": [3, 6]}
+    assert effects["ripple_torque"]["form"] == "outside"
+    assert effects["ripple_torque"]["flagged"] == [9, 10]
