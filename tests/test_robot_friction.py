@@ -192,3 +192,25 @@ def test_presliding_needs_a_discrete_plant_and_a_valid_displacement():
     robot.friction[1].presliding_displacement = -1e-4
     with pytest.raises(ValueError, match=r"joint 2 \(joint_2\) friction: presliding"):
         robot.validate()
+
+
+def test_presliding_round_trips_through_a_robot_file_and_the_station_steps_it(tmp_path):
+    from cornerlab.diagrams.station import build_station
+    from cornerlab.models.robot_params import load_robot, save_robot
+
+    robot = default_robot()
+    robot.friction[0].presliding_displacement = 1.5e-4
+    save_robot(robot, tmp_path / "presliding.yaml")
+    loaded = load_robot(tmp_path / "presliding.yaml")
+    assert loaded == robot
+    station = build_station(loaded)
+    friction = station.diagram.GetSubsystemByName("robot_friction")
+    context = friction.CreateDefaultContext()
+    # One state (joint 1's dry part), stepped with the plant (1.008 ms).
+    assert context.num_discrete_state_groups() == 1
+    assert context.get_discrete_state_vector().size() == 1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((tmp_path / "presliding.yaml").read_text().replace(
+        "presliding_displacement: 0.00015", "presliding_displacement: 0.05"))
+    with pytest.raises(ValueError, match=r"joint 1 .*presliding_displacement must be in"):
+        load_robot(bad)
