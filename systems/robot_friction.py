@@ -170,7 +170,7 @@ class RobotFriction(Diagram):
         if sliding and not time_step > 0:
             raise ValueError(f"robot friction: joint {sliding[0] + 1} has pre-sliding, which "
                              f"needs a discrete plant (time step > 0, got {time_step})")
-        bristle = MakeVectorVariable(len(sliding), "F") if sliding else []
+        bristle = MakeVectorVariable(len(sliding), "D") if sliding else []
         force, update = [None] * nv, []
         for joint, i in enumerate(index):
             v = x[nq + i]
