@@ -109,3 +109,26 @@ def test_a_lugre_truth_is_named_friction_on_its_joint_with_its_level_within_2_si
     assert "presliding_displacement_delta" in named[0]["parameters"]
     assert abs(row["calibration_z"]) < 2.0  # the level against the truth's, in its sigma
     assert report["gain"]["encoder"] > 0.5
+
+
+def test_the_torque_channel_takes_a_beliefs_presliding_along_the_run():
+    from cornerlab.diagnosis.channels.dynamics import belief_friction
+    from cornerlab.models.robot_params import default_robot
+    from cornerlab.systems.robot_friction import joint_friction_torque
+
+    belief = default_robot()
+    period = 0.004032
+    t = np.arange(500) * period
+    v = np.column_stack([0.05 * np.sin(2 * np.pi * t)] * 6)  # reversals every 0.5 s
+    plain = belief_friction(belief, v, period)
+    assert np.array_equal(plain, belief_friction(belief, v))  # no pre-sliding: the map
+    belief.friction[2].presliding_displacement = 2e-4
+    sliding = belief_friction(belief, v, period)
+    # Joint 3 lags the map after each reversal (at most 2 Fs), the others are the map.
+    assert np.array_equal(np.delete(sliding, 2, axis=1), np.delete(plain, 2, axis=1))
+    lag = np.abs(sliding[:, 2] - plain[:, 2])
+    f3 = belief.friction[2]
+    assert 0.1 * f3.static_pos < lag.max() <= f3.static_pos + f3.static_neg
+    # Mid-stroke, after 8 mrad of sliding (40 x_p), the two agree (to e^-40 of the level).
+    mid = np.argmin(np.abs(t - 0.25))
+    assert abs(sliding[mid, 2] - plain[mid, 2]) < 1e-4 * joint_friction_torque(f3, 0.05)

@@ -35,17 +35,26 @@ def dynamics_residual(signals, belief, computation_delay, dynamics=None, rigid=N
     rigid = rigid or [rigid_body_torques(dynamics, sig) for sig in signals]
     out = []
     for sig, model in zip(signals, rigid, strict=True):
-        model = model + belief_friction(belief, sig.qd) - belief_static_torque(belief, sig.q)
+        model = (model + belief_friction(belief, sig.qd, sig.period)
+                 - belief_static_torque(belief, sig.q))
         out.append(applied_torque(sig, computation_delay) - interval_mean(model))
     return np.vstack(out)
 
 
-def belief_friction(belief, v):
+def belief_friction(belief, v, period=None):
+    """The belief's friction torque at the velocities v (N, n) of one run. With `period`
+    (s) its joints with pre-sliding follow their history (the twin's recursion at the
+    samples, v held over each); without it, or on stacked runs, the sliding map."""
     if not belief.friction:
         return np.zeros_like(v)
-    from cornerlab.systems.robot_friction import FrictionArrays
+    from cornerlab.systems.robot_friction import FrictionArrays, presliding_friction_torque
 
-    return FrictionArrays(belief.friction).torque(v)
+    tau = FrictionArrays(belief.friction).torque(v)
+    if period is not None:
+        for j, f in enumerate(belief.friction):
+            if f.presliding_displacement > 0:
+                tau[:, j] = presliding_friction_torque(f, v[:, j], period)
+    return tau
 
 
 def belief_static_torque(belief, q):
