@@ -253,6 +253,9 @@ def main():
     args = parser.parse_args()
     if args.repeat < 1 or args.workers < 1:
         parser.error("--repeat and --workers must be >= 1")
+    from cornerlab.figures.results_file import code_version
+
+    code_version()  # the code as the run starts (cached): a commit made meanwhile is not it
     results = {"machine_at_start": machine()}
     sections = (("square", lambda: benchmark_square(args.repeat)),
                 ("optimization", lambda: benchmark_optimization(args.workers, args.repeat)),

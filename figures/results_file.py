@@ -82,7 +82,8 @@ def machine() -> dict:
 
 # What the code is besides the files measurements write: a change there is a change of
 # the measured code.
-WRITTEN_BY_MEASUREMENTS = ("docs", "README.md")
+# benchmarks/results.json: `make bench` writes it beside docs/results/benchmarks.json.
+WRITTEN_BY_MEASUREMENTS = ("docs", "README.md", "benchmarks/results.json")
 
 
 @functools.cache

@@ -112,7 +112,8 @@ def test_a_results_file_says_which_processor_and_packages_measured_it(tmp_path):
 
 def test_a_results_file_says_which_commit_measured_it_and_whether_its_code_was_modified(
         tmp_path):
-    """A change under docs/ or to README.md is what measurements write, not code."""
+    """A change under docs/, to README.md or to benchmarks/results.json is what
+    measurements write, not code."""
     import subprocess
 
     from cornerlab.figures.results_file import code_version, code_version_of
@@ -124,7 +125,8 @@ def test_a_results_file_says_which_commit_measured_it_and_whether_its_code_was_m
     assert code_version_of(tmp_path) is None  # not a checkout
     git("init", "-q")
     (tmp_path / "docs").mkdir()
-    for name in ("law.py", "README.md", "docs/figure.json"):
+    (tmp_path / "benchmarks").mkdir()
+    for name in ("law.py", "README.md", "docs/figure.json", "benchmarks/results.json"):
         (tmp_path / name).write_text("a\n")
     git("add", ".")
     git("commit", "-q", "-m", "one")
@@ -133,6 +135,7 @@ def test_a_results_file_says_which_commit_measured_it_and_whether_its_code_was_m
     assert code_version_of(tmp_path) == {"commit": head, "modified": False}
     (tmp_path / "README.md").write_text("b\n")
     (tmp_path / "docs" / "figure.json").write_text("b\n")
+    (tmp_path / "benchmarks" / "results.json").write_text("b\n")  # make bench's copy
     (tmp_path / "new_untracked.py").write_text("b\n")
     assert code_version_of(tmp_path) == {"commit": head, "modified": False}
     (tmp_path / "law.py").write_text("b\n")
