@@ -810,8 +810,7 @@ def _hidden_steps(ctx: EncoderContext):
     for j in ctx.hidden_refit:
         h = ctx.hidden_ki[j - 1]
         if j in ctx.hidden_active and h > 0:
-            step = secant_step(h, estimate[j - 1])
-            steps[j] = MIN_SECANT_SHARE * h if step is None else step
+            steps[j] = refit_step(h, estimate[j - 1])
     return steps
 
 
@@ -821,6 +820,18 @@ def secant_step(h, point):
     if not np.isfinite(point) or abs(point - h) < MIN_SECANT_SHARE * h:
         return None
     return float(point - h)
+
+
+def refit_step(h, point):
+    """The secant's step for a named gain h fitted again: to `point` when far enough, else
+    MIN_SECANT_SHARE h towards it (up while it is unknown). The encoders answer the gain
+    less than linearly, so a fit below h taken on the secant up to 1.05 h comes out high:
+    seed 20's case 236, 3.873 +- 0.004 for 3.847 hidden, on the secant 3.95-4.15."""
+    step = secant_step(h, point)
+    if step is not None:
+        return step
+    down = np.isfinite(point) and point < h
+    return -MIN_SECANT_SHARE * h if down else MIN_SECANT_SHARE * h
 
 
 def _hidden_encoder(ctx: EncoderContext):

@@ -256,7 +256,8 @@ def _encoder_stage(runs, signals, belief, verified, nominal_res, replay_all, ver
         if built is None:
             return verified
         out = select_channel(built[0], built[1], selection)
-        estimate, moved = _hidden_secant_point(out.effects, estimate, hidden)
+        estimate, moved = _hidden_secant_point(out.effects, estimate, hidden,
+                                               refit=tuple(from_torque_log))
         secants, moved_friction = _friction_secant_points(out.effects, secants)
         if not (moved or moved_friction):
             break
@@ -328,12 +329,12 @@ def _friction_secant_points(effects, secants):
     return secants, moved
 
 
-def _hidden_secant_point(effects, estimate, hidden):
+def _hidden_secant_point(effects, estimate, hidden, refit=()):
     """(estimate, moved): `estimate` with each hidden gain the encoder channel fitted more
     than one of its sigma away from its secant's point replaced by the fit (its sigma the
-    fit's), and whether any secant (catalog.secant_step from the replay's gains `hidden`)
-    changes with it."""
-    from cornerlab.diagnosis.catalog import secant_step
+    fit's), and whether any secant (catalog.secant_step from the replay's gains `hidden`;
+    catalog.refit_step on the `refit` joints, 1-based) changes with it."""
+    from cornerlab.diagnosis.catalog import refit_step, secant_step
 
     n = len(hidden)
     values = list(estimate[0]) or [np.nan] * n
@@ -348,7 +349,8 @@ def _hidden_secant_point(effects, estimate, hidden):
         point = values[j]
         if not np.isfinite(point) or abs(fitted - point) > sigma:
             values[j], sigmas[j] = fitted, sigma
-            moved = moved or secant_step(hidden[j], fitted) != secant_step(hidden[j], point)
+            step = refit_step if j + 1 in refit else secant_step
+            moved = moved or step(hidden[j], fitted) != step(hidden[j], point)
     return (values, sigmas), moved
 
 
