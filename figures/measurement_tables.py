@@ -264,5 +264,6 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "drive_estimation": _drive_estimation, "detection_sweep_pooled": _pooled_sweeps,
              "detection_sweep_pooled_13_15": _pooled_sweeps,
              "detection_sweep_pooled_16_18": _pooled_sweeps,
-             "detection_sweep_pooled_19_21": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
+             "detection_sweep_pooled_19_21": _pooled_sweeps,
+             "detection_sweep_pooled_22_24": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
              **INERTIAL_TABLES}
