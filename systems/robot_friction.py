@@ -122,11 +122,12 @@ def presliding_friction_torque(joint_friction, v, period, initial=0.0) -> np.nda
     `period` s): the module's recursion, from a dry part `initial`; F applied in step k
     holds D after step k. With presliding_displacement 0 it is the map."""
     v = np.asarray(v, float)
-    tau = joint_friction_torque(joint_friction, v)
+    arrays = FrictionArrays([joint_friction])
+    tau = arrays.torque(v[..., None])[..., 0]
     x_p = joint_friction.presliding_displacement
     if x_p <= 0:
         return tau
-    viscous = FrictionArrays([joint_friction]).viscous_torque(0, v)
+    viscous = arrays.viscous_torque(0, v)
     dry = tau - viscous
     decay = np.exp(-np.abs(v) * period / x_p)
     out = np.empty_like(tau)
