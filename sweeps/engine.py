@@ -204,6 +204,7 @@ def run_cases(fn: Callable, cases: Sequence[tuple | dict] | Iterable, *,
         # Single-threaded worker processes: pydrake and BLAS are not shared between cases,
         # and one case per core is the fastest layout on this 2-core machine.
         environment.enter_context(glibc_malloc_defaults())
+        environment.enter_context(quiet_housekeeping())
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=40,
                                resources={COMPUTE: 1} if waiting else None)
@@ -281,6 +282,32 @@ def glibc_malloc_defaults():
         os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
         if saved is not None:
             os.environ["MALLOC_TRIM_THRESHOLD_"] = saved
+
+
+# Dask's housekeeping, paced for a dashboard, costs a local cluster of compute-bound cases
+# CPU on the cores its cases run on. Measured idle on this 2-core machine
+# (benchmarks/cluster_housekeeping.py): the scheduler process and two workers take ~14 %
+# of a core with Dask's defaults; most of it is each worker's statistical profiler
+# (a thread that samples every thread's stack every 10 ms, holding the GIL while it
+# does), the rest the 20 ms event-loop tick, the 0.5 s system monitor (psutil, for a
+# dashboard we do not start), the 0.1 s memory monitor and work stealing (queued cases
+# wait on the scheduler, so there is nothing to steal).
+QUIET_HOUSEKEEPING = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",  # still well before a kill
+    "distributed.scheduler.work-stealing-interval": "1s",
+}
+
+
+def quiet_housekeeping():
+    """Dask's config for a local cluster started (and its workers spawned: a nanny hands
+    its config to its worker) in this context: QUIET_HOUSEKEEPING."""
+    import dask
+    import distributed  # noqa: F401 - its defaults must be loaded before they are overridden
+
+    return dask.config.set(QUIET_HOUSEKEEPING)
 
 
 def _record_future(future, i: int, record) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import cloudpickle
 import pytest
 
-from cornerlab.sweeps.engine import run_cases
+from cornerlab.sweeps.engine import QUIET_HOUSEKEEPING, run_cases
 
 
 def test_local_workers_keep_glibc_malloc_defaults_and_the_caller_its_environment(
@@ -25,6 +25,27 @@ def test_local_workers_keep_glibc_malloc_defaults_and_the_caller_its_environment
     assert engine.engine == "dask-local"
     assert [o.value for o in out] == [None, "1"]
     assert os.environ["MALLOC_TRIM_THRESHOLD_"] == "12345"
+
+
+def _housekeeping():
+    import dask
+
+    return {key: dask.config.get(key) for key in QUIET_HOUSEKEEPING}
+
+
+def test_local_workers_run_without_the_profiler_and_the_caller_keeps_its_config():
+    """Dask's worker profiler samples every thread every 10 ms and the event loops tick
+    every 20 ms: CPU a compute-bound case loses on a 2-core machine. The engine's local
+    workers run with QUIET_HOUSEKEEPING (measured in benchmarks/cluster_housekeeping.py);
+    the caller's Dask config is Dask's default again afterwards."""
+    import dask
+
+    default = {key: dask.config.get(key) for key in QUIET_HOUSEKEEPING}
+    assert default["distributed.worker.profile.enabled"] is True  # Dask's own default
+    out, _ = run_cases(_housekeeping, [()], workers=1, progress=False)
+    assert out[0].ok, out[0].error
+    assert out[0].value == QUIET_HOUSEKEEPING
+    assert {key: dask.config.get(key) for key in QUIET_HOUSEKEEPING} == default
 
 
 # Cases that wait for others, and a case that waits for cases it submits itself.
