@@ -256,6 +256,25 @@ def _drive_estimation(r: dict) -> str:
                    "within 2σ", "RMS error / σ", "median σ"], rows)
 
 
+def _cluster_housekeeping(r: dict) -> str:
+    """benchmarks/cluster_housekeeping.py: Dask's own CPU on a local cluster of 2 workers,
+    with Dask's defaults and with the engine's settings, two legs each."""
+    def idle(leg):
+        return " / ".join(percent(x, sign=False) for x in r[leg]["idle_share_of_one_core"])
+
+    def scheduler(leg):
+        return " / ".join(_s(x["scheduler_process"], 2) for x in r[leg]["idle_cpu_seconds"])
+
+    rows = [[label, idle(leg), scheduler(leg), _s(r[leg]["busy_run_cpu_seconds_mean"], 3)]
+            for leg, label in (("defaults", "Dask's defaults"),
+                               ("engine", "the engine's (`QUIET_HOUSEKEEPING`)"))]
+    return _table(["local cluster, 2 workers", "idle: CPU of all its processes, share of "
+                   "one core (two legs)", f"idle: the scheduler's process, CPU over "
+                   f"{r['idle_seconds']:g} s", "busy: a worker's CPU for the bare plant's "
+                   f"10 s, both workers at once (mean of {2 * 2 * r['runs_per_worker']})"],
+                  rows)
+
+
 RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_seed4": _detection_sweep, "detection_sweep_seed5": _detection_sweep,
              "detection_sweep_seed6": _detection_sweep, "detection_sweep_seed7": _detection_sweep,
@@ -266,4 +285,4 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_pooled_16_18": _pooled_sweeps,
              "detection_sweep_pooled_19_21": _pooled_sweeps,
              "detection_sweep_pooled_22_24": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
-             **INERTIAL_TABLES}
+             "cluster_housekeeping": _cluster_housekeeping, **INERTIAL_TABLES}
