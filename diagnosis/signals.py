@@ -55,7 +55,18 @@ class RunSignals:
     link_clock_offset: float = 0.0
 
 
-def smooth_derivatives(q, period, window=15, order=3):
+# The derivative filter. A cubic over 15 samples (60 ms) rounds off a corner's or a
+# reversal's acceleration: the belief's inertia torque on joint 1 (no gravity to dilute
+# it) came out 0.7 % low on constant-velocity runs and 3 % low on squares, so torque
+# constants were named 3-6 sigma low (seeds 22-24: 9 of 20 outside 2 sigma). A quintic
+# over 25 samples (100 ms) amplifies the encoders' noise no more than that cubic did and
+# keeps a 0.2 s pulse's acceleration to 1.4 % (the cubic: 5.8 %); a quintic over 15
+# samples keeps it to 0.3 % but has 3.6 times the noise: with it, test_diagnosis.py's
+# backlash (through the gear torque's sign) was named an elasticity.
+DERIVATIVE_ORDER, DERIVATIVE_WINDOW = 5, 25
+
+
+def smooth_derivatives(q, period, window=DERIVATIVE_WINDOW, order=DERIVATIVE_ORDER):
     """Velocity and acceleration from sampled positions (Savitzky-Golay, per column)."""
     from scipy.signal import savgol_filter
 
@@ -68,7 +79,7 @@ def smooth_derivatives(q, period, window=15, order=3):
 
 
 # Interleaved blocks for the three-way split: long against the derivative filter's
-# window (15 samples) and the residuals' correlation, short against a run's phases (a
+# window (25 samples) and the residuals' correlation, short against a run's phases (a
 # constant-velocity run goes out in its first half and back in its second).
 SPLIT_BLOCK_SECONDS = 0.25
 GOLDEN = (5 ** 0.5 - 1) / 2

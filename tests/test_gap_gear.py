@@ -112,7 +112,12 @@ def test_other_causes_and_gaps_on_the_models_own_elastic_gear_are_left_alone():
     assert out[0] is other and out[1] is gap and records == {}
 
 
-def test_seed_10_case_13s_gap_is_named_with_its_width_on_the_stiffer_gear(tmp_path):
+def test_seed_10_case_13s_gap_is_named_with_its_width_on_a_gear_it_does_not_rattle_on(
+        tmp_path):
+    """The run does not rattle, so the named gap must sit on a gear on which its replay
+    does not either. Which gear that is turns on the fitted width: with the cubic
+    derivative filter (width 0.68 mrad) the catalog's gear rattled and the stiffer did
+    not; with the quintic (0.6875 mrad) it is the other way round."""
     from cornerlab.sweeps.detection import DetectionSweepConfig, draw_case, run_case
 
     case = draw_case(DetectionSweepConfig(seed=10), 13)
@@ -125,4 +130,8 @@ def test_seed_10_case_13s_gap_is_named_with_its_width_on_the_stiffer_gear(tmp_pa
     assert row["detected"] and len(gap) == 1
     # The hidden width within 2 sigma of the reported one (calibration_z).
     assert abs(row["calibration_z"]) < 2.0
-    assert gap[0]["gap_gear"]["chosen_n_m_per_rad"] == pytest.approx(5e5)
+    record = gap[0]["gap_gear"]
+    rms = record["torque_fast_band_fit_rms_n_m"]
+    chosen = int(np.argmin(rms))  # the two differ ten-fold: the rule's 15 % is no matter
+    assert rms[chosen] < 2.0 < rms[1 - chosen]  # N m above 20 Hz; the belief's: 1.44
+    assert record["chosen_n_m_per_rad"] == pytest.approx(record["stiffness_n_m_per_rad"][chosen])
