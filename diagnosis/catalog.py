@@ -219,10 +219,11 @@ class DynamicsContext:
         payload and the inertial forms both read it (one autodiff inverse dynamics per
         sample)."""
         if self._regressor is None:
+            from cornerlab.diagnosis.channels.dynamics import inertia_qdd
             from cornerlab.identification.inertial.regressor import InertialRegressor
 
             reg = InertialRegressor(self.belief)
-            self._regressor = (reg, np.concatenate([reg.stack(s.q, s.qd, s.qdd)
+            self._regressor = (reg, np.concatenate([reg.stack(s.q, s.qd, inertia_qdd(s))
                                                     for s in self.signals], axis=0))
         return self._regressor
 

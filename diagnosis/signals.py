@@ -20,7 +20,7 @@ class RunSignals:
     t: np.ndarray  # (N,)
     q: np.ndarray  # (N, n) encoder position (motor side, on the joint side)
     qd: np.ndarray  # smoothed velocity
-    qdd: np.ndarray  # smoothed acceleration
+    qdd: np.ndarray  # smoothed acceleration (its shape and sign: gear torques, views)
     tau: np.ndarray  # commanded torque at sample k
     q_ref: np.ndarray
     qd_ref: np.ndarray
@@ -43,6 +43,9 @@ class RunSignals:
     camera_select: np.ndarray | None = None
     camera_clock_offset: float = 0.0
     camera_clock_score: float = float("nan")
+    # The acceleration the belief's inverse dynamics is evaluated on (DYNAMICS_FILTER);
+    # None: qdd.
+    qdd_dynamics: np.ndarray | None = None
     # The camera stamps on the axis clock (RunMeta.camera_clock "shared"): no offset is
     # estimated, and a lead of the tool over the encoders is theirs to explain.
     camera_clock_shared: bool = False
@@ -55,18 +58,26 @@ class RunSignals:
     link_clock_offset: float = 0.0
 
 
-# The derivative filter. A cubic over 15 samples (60 ms) rounds off a corner's or a
-# reversal's acceleration: the belief's inertia torque on joint 1 (no gravity to dilute
-# it) came out 0.7 % low on constant-velocity runs and 3 % low on squares, so torque
-# constants were named 3-6 sigma low (seeds 22-24: 9 of 20 outside 2 sigma). A quintic
-# over 25 samples (100 ms) amplifies the encoders' noise no more than that cubic did and
-# keeps a 0.2 s pulse's acceleration to 1.4 % (the cubic: 5.8 %); a quintic over 15
-# samples keeps it to 0.3 % but has 3.6 times the noise: with it, test_diagnosis.py's
-# backlash (through the gear torque's sign) was named an elasticity.
-DERIVATIVE_ORDER, DERIVATIVE_WINDOW = 5, 25
+# The derivative filters. The default, a cubic over 15 samples (60 ms), is quiet: the
+# gear torque's sign and the camera's gap and elasticity signatures read its shape. It
+# rounds off a corner's or a reversal's acceleration, though: on it the belief's inertia
+# torque on joint 1 (no gravity to dilute it) came out 0.7 % low on constant-velocity
+# runs and 3 % low on squares, so torque constants were named 3-6 sigma low (seeds 22-24:
+# 9 of 20 outside 2 sigma). The inverse dynamics compared with the torque log takes a
+# quintic over 25 samples (100 ms): the same noise, and a 0.2 s pulse's acceleration
+# kept to 1.4 % (the cubic: 5.8 %). Everywhere (commit b9f3959, seeds 25-27) the
+# quintic also made the camera name a gap at constant velocity an elasticity (14 of 20
+# gaps named, 20 of 21 before): it is the dynamics' alone. (window, order):
+DYNAMICS_FILTER = (25, 5)
 
 
-def smooth_derivatives(q, period, window=DERIVATIVE_WINDOW, order=DERIVATIVE_ORDER):
+def dynamics_acceleration(q, period):
+    """The acceleration for the inverse dynamics (DYNAMICS_FILTER)."""
+    window, order = DYNAMICS_FILTER
+    return smooth_derivatives(q, period, window=window, order=order)[1]
+
+
+def smooth_derivatives(q, period, window=15, order=3):
     """Velocity and acceleration from sampled positions (Savitzky-Golay, per column)."""
     from scipy.signal import savgol_filter
 
@@ -78,8 +89,8 @@ def smooth_derivatives(q, period, window=DERIVATIVE_WINDOW, order=DERIVATIVE_ORD
     return qd, qdd
 
 
-# Interleaved blocks for the three-way split: long against the derivative filter's
-# window (25 samples) and the residuals' correlation, short against a run's phases (a
+# Interleaved blocks for the three-way split: long against the derivative filters'
+# windows (15 and 25 samples) and the residuals' correlation, short against a run's phases (a
 # constant-velocity run goes out in its first half and back in its second).
 SPLIT_BLOCK_SECONDS = 0.25
 GOLDEN = (5 ** 0.5 - 1) / 2
@@ -136,7 +147,8 @@ def signals_from_run(run, belief, *, holdout_fraction=0.4, select_fraction=0.0,
     fit, select = split_rows(len(t), holdout_fraction, select_fraction,
                              block_rows=round(SPLIT_BLOCK_SECONDS / period))
     signals = RunSignals(
-        name=name, period=period, t=t, q=q, qd=qd, qdd=qdd, tau=run.matrix("tau"),
+        name=name, period=period, t=t, q=q, qd=qd, qdd=qdd,
+        qdd_dynamics=dynamics_acceleration(q, period), tau=run.matrix("tau"),
         q_ref=run.matrix("q_ref"), qd_ref=run.matrix("qd_ref"), tau_ff=run.matrix("tau_ff"),
         qd_hat=qd_hat, fit=fit, select=select, q_link=run.matrix("q_link"),
         tool_offset=np.asarray(run.meta.tool_offset, float),

@@ -284,5 +284,6 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_pooled_13_15": _pooled_sweeps,
              "detection_sweep_pooled_16_18": _pooled_sweeps,
              "detection_sweep_pooled_19_21": _pooled_sweeps,
-             "detection_sweep_pooled_22_24": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
+             "detection_sweep_pooled_22_24": _pooled_sweeps,
+             "detection_sweep_pooled_25_27": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
              "cluster_housekeeping": _cluster_housekeeping, **INERTIAL_TABLES}

@@ -1,11 +1,13 @@
-"""The diagnosis' velocities and accelerations (diagnosis/signals.smooth_derivatives)
-against the closed form of a minimum-jerk move, the shape of a corner's or a reversal's
-acceleration pulse."""
+"""The diagnosis' velocities and accelerations (diagnosis/signals: smooth_derivatives, the
+quiet default, and dynamics_acceleration, the inverse dynamics') against the closed form
+of a minimum-jerk move, the shape of a corner's or a reversal's acceleration pulse."""
+
+import types
 
 import numpy as np
 import pytest
 
-from cornerlab.diagnosis.signals import smooth_derivatives
+from cornerlab.diagnosis.signals import DYNAMICS_FILTER, dynamics_acceleration, smooth_derivatives
 
 PERIOD = 0.004032  # s, the axis computer's sample
 
@@ -29,47 +31,59 @@ def _gain(estimate, exact):
 
 
 @pytest.mark.parametrize("duration", [0.2, 0.3])
-def test_a_corners_acceleration_is_kept_to_a_percent_and_a_half(duration):
-    """A 0.2-0.3 s pulse: the default filter (a quintic over 100 ms) keeps its
-    acceleration to 1.5 % and its velocity to 0.05 %; the cubic over 60 ms it replaced
-    loses 2.7-5.8 % of the acceleration (the bias that named torque constants low)."""
+def test_the_dynamics_acceleration_keeps_a_corners_to_a_percent_and_a_half(duration):
+    """A 0.2-0.3 s pulse: the inverse dynamics' acceleration (a quintic over 100 ms) is
+    kept to 1.5 %; the default cubic over 60 ms loses 2.7-5.8 % of it (the bias that named
+    torque constants low) and keeps the velocity to 0.05 %."""
     q, qd, qdd = _minimum_jerk(duration)
-    v, a = smooth_derivatives(q, PERIOD)
+    a = dynamics_acceleration(q, PERIOD)
     assert _gain(a[:, 0], qdd) == pytest.approx(1.0, abs=1.5e-2)
+    v, a_cubic = smooth_derivatives(q, PERIOD)
     assert _gain(v[:, 0], qd) == pytest.approx(1.0, abs=5e-4)
-    _, a_cubic = smooth_derivatives(q, PERIOD, window=15, order=3)
     assert _gain(a_cubic[:, 0], qdd) < 0.975
     assert _gain(a[:, 0], qdd) > _gain(a_cubic[:, 0], qdd) + 0.01
 
 
-def test_the_encoders_noise_is_amplified_no_more_than_by_the_cubic_it_replaced():
-    """White position noise (an encoder's quantization): the acceleration's noise of the
-    default filter within 2 % of, or below, the 60 ms cubic's (same noise, less bias);
-    closed form: the RMS of the filter's coefficients times the noise."""
+def test_the_dynamics_acceleration_is_no_noisier_than_the_default():
+    """White position noise (an encoder's quantization): the inverse dynamics'
+    acceleration noise within 2 % of, or below, the default cubic's (the same noise, less
+    bias); closed form: the norm of the filter's coefficients times the noise."""
     from scipy.signal import savgol_coeffs
 
     noise = np.random.default_rng(5).normal(0.0, 1e-6, (20000, 1))
-    _, a = smooth_derivatives(noise, PERIOD)
-    _, a_cubic = smooth_derivatives(noise, PERIOD, window=15, order=3)
+    a = dynamics_acceleration(noise, PERIOD)
+    _, a_cubic = smooth_derivatives(noise, PERIOD)
     inner = slice(100, -100)  # the end windows are fitted differently
     assert np.std(a[inner]) <= 1.02 * np.std(a_cubic[inner])
-    expected = 1e-6 * np.linalg.norm(savgol_coeffs(25, 5, deriv=2, delta=PERIOD))
+    window, order = DYNAMICS_FILTER
+    expected = 1e-6 * np.linalg.norm(savgol_coeffs(window, order, deriv=2, delta=PERIOD))
     assert np.std(a[inner]) == pytest.approx(expected, rel=0.03)
 
 
+def test_the_signals_carry_both_and_the_inverse_dynamics_takes_the_unbiased_one():
+    from cornerlab.diagnosis.channels.dynamics import inertia_qdd
+
+    q, _, _ = _minimum_jerk(0.2)
+    sig = types.SimpleNamespace(qdd=smooth_derivatives(q, PERIOD)[1],
+                                qdd_dynamics=dynamics_acceleration(q, PERIOD))
+    assert inertia_qdd(sig) is sig.qdd_dynamics
+    assert inertia_qdd(types.SimpleNamespace(qdd=sig.qdd, qdd_dynamics=None)) is sig.qdd
+
+
 def test_a_polynomial_of_the_filters_order_is_differentiated_exactly():
-    """Savitzky-Golay of order 5 reproduces a quintic's derivatives to rounding, at the
-    ends too (mode 'interp' fits the end windows)."""
+    """Savitzky-Golay reproduces a polynomial of its order's derivatives to rounding, at
+    the ends too (mode 'interp' fits the end windows)."""
     t = np.arange(0.0, 0.2, PERIOD)
-    c = np.array([0.3, -1.0, 2.0, 4.0, -6.0, 5.0])  # q = sum c_k t^k
-    q = np.polynomial.polynomial.polyval(t, c)
-    v, a = smooth_derivatives(q[:, None], PERIOD)
-    dc = np.polynomial.polynomial.polyder(c)
-    np.testing.assert_allclose(v[:, 0], np.polynomial.polynomial.polyval(t, dc), atol=1e-8)
-    np.testing.assert_allclose(a[:, 0], np.polynomial.polynomial.polyval(
-        t, np.polynomial.polynomial.polyder(dc)), atol=1e-6)
+    P = np.polynomial.polynomial
+    for c, accelerations in (([0.3, -1.0, 2.0, 4.0], lambda q: smooth_derivatives(q, PERIOD)[1]),
+                             ([0.3, -1.0, 2.0, 4.0, -6.0, 5.0],
+                              lambda q: dynamics_acceleration(q, PERIOD))):
+        a = accelerations(P.polyval(t, c)[:, None])
+        np.testing.assert_allclose(a[:, 0], P.polyval(t, P.polyder(c, 2)), atol=1e-6)
 
 
 def test_a_run_shorter_than_the_filter_is_refused():
     with pytest.raises(ValueError, match="too short"):
-        smooth_derivatives(np.zeros((6, 2)), PERIOD)  # a quintic needs 7 samples
+        smooth_derivatives(np.zeros((4, 2)), PERIOD)  # a cubic needs 5 samples
+    with pytest.raises(ValueError, match="too short"):
+        dynamics_acceleration(np.zeros((6, 2)), PERIOD)  # a quintic 7

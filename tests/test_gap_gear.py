@@ -115,9 +115,9 @@ def test_other_causes_and_gaps_on_the_models_own_elastic_gear_are_left_alone():
 def test_seed_10_case_13s_gap_is_named_with_its_width_on_a_gear_it_does_not_rattle_on(
         tmp_path):
     """The run does not rattle, so the named gap must sit on a gear on which its replay
-    does not either. Which gear that is turns on the fitted width: with the cubic
-    derivative filter (width 0.68 mrad) the catalog's gear rattled and the stiffer did
-    not; with the quintic (0.6875 mrad) it is the other way round."""
+    does not either. Which gear that is turns on the fitted width: the diagnosis of
+    b9f3959 (a quintic derivative filter everywhere) fitted 0.6875 mrad, quiet on the
+    catalog's gear and rattling on the stiffer; today's fit rattles on the catalog's."""
     from cornerlab.sweeps.detection import DetectionSweepConfig, draw_case, run_case
 
     case = draw_case(DetectionSweepConfig(seed=10), 13)

@@ -21,7 +21,14 @@ def interval_mean(x):
 def rigid_body_torques(dynamics, sig):
     """The belief's M qdd + C qd + G on the measured motion, per sample (N, n)."""
     return np.array([dynamics.inverse_dynamics(q, v, a)
-                     for q, v, a in zip(sig.q, sig.qd, sig.qdd, strict=True)])
+                     for q, v, a in zip(sig.q, sig.qd, inertia_qdd(sig), strict=True)])
+
+
+def inertia_qdd(sig):
+    """The acceleration the inverse dynamics takes (signals.DYNAMICS_FILTER): the signals'
+    qdd_dynamics, where they have it (else their qdd)."""
+    qdd = getattr(sig, "qdd_dynamics", None)
+    return sig.qdd if qdd is None else qdd
 
 
 def dynamics_residual(signals, belief, computation_delay, dynamics=None, rigid=None):
@@ -89,7 +96,7 @@ def link_side_signals(sig, belief, computation_delay):
         return sig
     import copy
 
-    from cornerlab.diagnosis.signals import smooth_derivatives
+    from cornerlab.diagnosis.signals import dynamics_acceleration, smooth_derivatives
     from cornerlab.systems.drivetrain import gear_stiffness, preload_deflection
 
     out = copy.copy(sig)
@@ -106,6 +113,7 @@ def link_side_signals(sig, belief, computation_delay):
                                                                     computation_delay)]
     out.q = q
     out.qd, out.qdd = smooth_derivatives(q, sig.period)
+    out.qdd_dynamics = dynamics_acceleration(q, sig.period)
     out.tau = tau
     return out
 

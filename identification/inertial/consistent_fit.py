@@ -264,9 +264,7 @@ def load_signals(run_dir, belief, derivative_window=None):
     sig = signals_from_run(run, belief, holdout_fraction=0.0, estimate_clock=False,
                            name=str(run_dir))
     if derivative_window is not None:
-        # The inertial fit's window (5-7 samples) was chosen with the cubic filter.
-        sig.qd, sig.qdd = smooth_derivatives(sig.q, sig.period, window=int(derivative_window),
-                                             order=3)
+        sig.qd, sig.qdd = smooth_derivatives(sig.q, sig.period, window=int(derivative_window))
     return sig, delay
 
 
