@@ -275,6 +275,23 @@ def _cluster_housekeeping(r: dict) -> str:
                   rows)
 
 
+def _derivative_filter(r: dict) -> str:
+    """benchmarks/derivative_filter.py: each derivative filter's share of a pulse's
+    acceleration, its noise, and the null run's torque scale it gives."""
+    null = r["null_run"]
+    rows = []
+    for name, f in r["pulses"].items():
+        scale = null["filters"][name]["torque_scale_joints_1_3"]
+        rows.append([name, " / ".join(f"{100 * g:.1f} %" for g in f["acceleration_scale"]),
+                     f"{f['noise_gain_over_cubic_15']:.2f}×",
+                     " / ".join(f"{k:.4f}" for k in scale)])
+    seconds = " / ".join(f"{s:g}" for s in next(iter(r["pulses"].values()))["pulse_seconds"])
+    return _table(["Savitzky-Golay filter", f"acceleration kept of a {seconds} s "
+                   "minimum-jerk pulse", "acceleration noise (× the default's)",
+                   f"null run (seed {null['seed']} case {null['case']}, {null['experiment']}): "
+                   "logged torque's scale on the model torque, joints 1 / 2 / 3"], rows)
+
+
 RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_seed4": _detection_sweep, "detection_sweep_seed5": _detection_sweep,
              "detection_sweep_seed6": _detection_sweep, "detection_sweep_seed7": _detection_sweep,
@@ -285,5 +302,7 @@ RENDERERS = {"benchmarks": _benchmarks, "detection_sweep": _detection_sweep,
              "detection_sweep_pooled_16_18": _pooled_sweeps,
              "detection_sweep_pooled_19_21": _pooled_sweeps,
              "detection_sweep_pooled_22_24": _pooled_sweeps,
-             "detection_sweep_pooled_25_27": _pooled_sweeps, "gap_gear_scan": _gap_gear_scan,
+             "detection_sweep_pooled_25_27": _pooled_sweeps,
+             "detection_sweep_pooled_28_30": _pooled_sweeps,
+             "derivative_filter": _derivative_filter, "gap_gear_scan": _gap_gear_scan,
              "cluster_housekeeping": _cluster_housekeeping, **INERTIAL_TABLES}
