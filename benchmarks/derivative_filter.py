@@ -59,6 +59,7 @@ def null_run_torque_scale(seed=23, index=159) -> dict:
         belief_friction,
         belief_static_torque,
         interval_mean,
+        rigid_body_torques,
     )
     from cornerlab.diagnosis.diagnose import HOLDOUT_FRACTION, SELECT_FRACTION, load_belief
     from cornerlab.diagnosis.drive_estimation import estimate_for_diagnosis, with_drive
@@ -96,10 +97,8 @@ def null_run_torque_scale(seed=23, index=159) -> dict:
     command = applied_torque(sig, delay)
     out = {"seed": seed, "case": index, "experiment": case["experiment"], "filters": {}}
     for name, (window, order) in _filters().items():
-        _, qdd = smooth_derivatives(sig.q, sig.period, window=window, order=order)
-        rigid = np.array([dynamics.inverse_dynamics(q, v, a)
-                          for q, v, a in zip(sig.q, sig.qd, qdd, strict=True)])
-        model = interval_mean(rigid) + other
+        sig.qdd_dynamics = smooth_derivatives(sig.q, sig.period, window=window, order=order)[1]
+        model = interval_mean(rigid_body_torques(dynamics, sig)) + other
         # k with command = model / k (the torque-constant signature's least squares).
         scale = [float(np.dot(model[:, j], model[:, j]) / np.dot(command[:, j], model[:, j]))
                  for j in range(3)]
