@@ -38,14 +38,12 @@ def test_local_workers_run_without_the_profiler_and_the_caller_keeps_its_config(
     every 20 ms: CPU a compute-bound case loses on a 2-core machine. The engine's local
     workers run with QUIET_HOUSEKEEPING (measured in benchmarks/cluster_housekeeping.py);
     the caller's Dask config is Dask's default again afterwards."""
-    import dask
-
-    default = {key: dask.config.get(key) for key in QUIET_HOUSEKEEPING}
+    default = _housekeeping()  # in this process, before the cluster
     assert default["distributed.worker.profile.enabled"] is True  # Dask's own default
     out, _ = run_cases(_housekeeping, [()], workers=1, progress=False)
     assert out[0].ok, out[0].error
     assert out[0].value == QUIET_HOUSEKEEPING
-    assert {key: dask.config.get(key) for key in QUIET_HOUSEKEEPING} == default
+    assert _housekeeping() == default
 
 
 # Cases that wait for others, and a case that waits for cases it submits itself.
